@@ -1,0 +1,149 @@
+"""Command line: ``hhv-nlp solve | validate | cycle``. Thin: parse, validate, call, write.
+
+Exit codes: 0 success, 1 solver failure (reported with the solver's status), 2 bad input (one line on stderr,
+nothing written, earlier results untouched).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from hhv_nlp import __version__
+from hhv_nlp.schema import ProblemError
+
+EXIT_OK, EXIT_SOLVER, EXIT_INPUT = 0, 1, 2
+
+
+class SolverFailure(RuntimeError):
+    """A solver ended without a usable answer; the message carries its status and what it means."""
+
+
+def _meta(problem) -> dict:
+    import casadi
+    import numpy
+
+    return {
+        "problem_file": str(problem.source),
+        "problem_sha256": problem.file_hash,
+        "vehicle": problem.vehicle_name,
+        "powertrain": problem.powertrain,
+        "versions": {"hhv_nlp": __version__, "casadi": casadi.__version__, "numpy": numpy.__version__,
+                     "python": sys.version.split()[0]},
+    }
+
+
+def run_problem(problem, quiet: bool = False):
+    """Dispatch a validated problem to its solver. Returns (Results, figure writer)."""
+    from hhv_nlp.models.powertrain import build_truck
+    from hhv_nlp.plots import conventional_figures
+    from hhv_nlp.simulate import simulate_conventional
+
+    truck = build_truck(problem.vehicle, problem.design)
+    if problem.task == "simulate" and problem.powertrain == "conventional":
+        res = simulate_conventional(truck, problem.cycle, problem.name, quiet=quiet)
+        return res, (lambda r, folder: conventional_figures(r, folder, truck.engine, truck.engine_scale))
+    raise ProblemError(f"{problem.source}: key 'powertrain': the {problem.powertrain} powertrain with task "
+                       f"'{problem.task}' is not available in this version (available: conventional simulate)")
+
+
+def _paragraph(summary: dict) -> str:
+    s = summary
+    return (f"{s['problem']}: {s['task']} over cycle '{s['cycle']}' ({s['duration_s']:.0f} s, "
+            f"{s['distance_km']:.2f} km): fuel {s['fuel_kg']:.3f} kg ({s['fuel_l']:.2f} L), fuel economy "
+            f"{s['fuel_economy_mpg']:.2f} mpg ({s['fuel_l_per_100km']:.1f} L/100 km), engine mean BSFC "
+            f"{s['mean_bsfc_g_kwh']:.0f} g/kWh, braking energy {s['braking_energy_kj'] / 1e3:.1f} MJ, "
+            f"{s['shifts']} shifts, {s['trace_miss_intervals']} intervals where the trace could not be followed; "
+            f"solved in {s['solver']['solve_seconds']:.2f} s.")
+
+
+def cmd_solve(args) -> int:
+    from hhv_nlp.problem import load_problem
+    from hhv_nlp.results import write_results
+
+    problem = load_problem(args.file)
+    out = Path(args.out) if args.out else problem.output
+    if out.exists() and not out.is_dir():
+        raise ProblemError(f"{args.file}: output {out} exists and is not a folder")
+    res, figs = run_problem(problem, quiet=args.quiet)
+    write_results(res, out, _meta(problem), figs)
+    summary = json.loads((out / "summary.json").read_text())
+    print(_paragraph(summary))
+    print(f"results written to {out}/")
+    return EXIT_OK
+
+
+def cmd_validate(args) -> int:
+    from hhv_nlp.problem import load_problem
+
+    bad = 0
+    for f in args.files:
+        try:
+            p = load_problem(f)
+            print(f"{f}: ok (task {p.task}, {p.powertrain}, cycle {p.cycle_spec}, output {p.output})")
+        except ProblemError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            bad += 1
+    return EXIT_INPUT if bad else EXIT_OK
+
+
+def cmd_cycle(args) -> int:
+    from hhv_nlp.cycles import CycleError, load_cycle
+    from hhv_nlp.plots import figure_cycle
+
+    try:
+        c = load_cycle(args.cycle, Path.cwd())
+    except CycleError as exc:
+        raise ProblemError(str(exc)) from None
+    st = c.statistics()
+    shares = ", ".join(f"{k} {100 * v:.1f} %" for k, v in st["segment_shares"].items())
+    print(f"cycle {c.name}: {st['duration_s']:.0f} s, {st['distance_km']:.3f} km, mean speed "
+          f"{st['mean_speed_mps']:.2f} m/s, max {st['max_speed_mph']:.1f} mph, {st['stops']} stops, "
+          f"moving {100 * st['moving_share']:.1f} %, max accel {st['max_accel_mps2']:.2f} m/s^2, max decel "
+          f"{st['max_decel_mps2']:.2f} m/s^2, max grade {st['max_grade_percent']:.2f} %; segments: {shares}")
+    if args.plot:
+        figure_cycle(c, Path(args.plot))
+        print(f"figure written to {args.plot}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="hhv-nlp", description="Design and power-management optimisation of "
+                                "hydraulic hybrid trucks (CasADi/IPOPT).")
+    p.add_argument("--version", action="version", version=f"hhv_nlp {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("solve", help="solve a problem file and write a results folder")
+    s.add_argument("file")
+    s.add_argument("--out", help="results folder (default: the problem's output, else results/<name>/)")
+    s.add_argument("--quiet", action="store_true", help="no progress output")
+    s.set_defaults(func=cmd_solve)
+    v = sub.add_parser("validate", help="check problem files without solving")
+    v.add_argument("files", nargs="+")
+    v.set_defaults(func=cmd_validate)
+    c = sub.add_parser("cycle", help="statistics (and a plot) of a built-in cycle or a CSV file")
+    c.add_argument("cycle")
+    c.add_argument("--plot", help="write a PNG figure to this path")
+    c.set_defaults(func=cmd_cycle)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ProblemError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except SolverFailure as exc:
+        print(f"solver failure: {exc}", file=sys.stderr)
+        return EXIT_SOLVER
+    except KeyboardInterrupt:
+        print("interrupted; no results written", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Controllers: shift schedules and power-management rules."""

@@ -1,0 +1,155 @@
+"""High-pressure accumulator and low-pressure reservoir (paper §4.1, eqs. 1-2; DESIGN §3.4).
+
+States: gas specific volume v [m^3/kg] and gas/foam temperature T [K].
+
+  dv/dt = Phi / m_g                                                     (2)
+  (m_g c_v + m_f c_f) dT/dt = Q_w - m_g T (dp/dT)_v dv/dt               (1)
+  Q_w = hA (T_amb - T)   (wall heat transfer to ambient)
+
+Phi = dV_gas/dt is the fluid flow out of the accumulator (into the motor). Sizing by the three Table 1
+variables: fluid capacity V_f, gas volume at SOC = 1 V_g,min, gas mass m_g:
+
+  V_gas = V_g,min + (1 - SOC) V_f,   SOC = (V_g,min + V_f - m_g v) / V_f.
+
+Fidelity: ``isothermal`` (T = T_amb), ``adiabatic`` (isentropic real gas; T follows from v at the entropy of
+the precharge state: still one state), ``thermal`` (both states, eq. 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hhv_nlp.models import gas
+from hhv_nlp.models import mathops as mo
+
+FIDELITIES = ("isothermal", "adiabatic", "thermal")
+
+
+@dataclass(frozen=True)
+class AccumulatorDesign:
+    """The three accumulator design variables of Table 1, in SI units.
+
+    fluid_volume_m3 : V_f, gas_volume_min_m3 : V_g,min (at SOC = 1), gas_mass_kg : m_g.
+    """
+
+    fluid_volume_m3: float
+    gas_volume_min_m3: float
+    gas_mass_kg: float
+
+
+@dataclass(frozen=True)
+class AccumulatorThermal:
+    """Heat capacity and wall heat transfer (vehicle file; documented choices, not given by the paper).
+
+    foam_mass_kg, foam_cp_j_kgk : elastomeric foam in the gas space.
+    wall_conductance_w_k : hA between gas/foam and ambient.
+    ambient_temperature_k : ambient and precharge temperature.
+    """
+
+    foam_mass_kg: float = 4.0
+    foam_cp_j_kgk: float = 1500.0
+    wall_conductance_w_k: float = 25.0
+    ambient_temperature_k: float = 300.0
+
+
+def specific_volume_from_soc(d: AccumulatorDesign, soc):
+    """Gas specific volume [m^3/kg] at state of charge ``soc`` [-]."""
+    return (d.gas_volume_min_m3 + (1.0 - soc) * d.fluid_volume_m3) / d.gas_mass_kg
+
+
+def soc_from_specific_volume(d: AccumulatorDesign, v):
+    """State of charge [-] (fluid stored / fluid capacity) at gas specific volume ``v``."""
+    return (d.gas_volume_min_m3 + d.fluid_volume_m3 - d.gas_mass_kg * v) / d.fluid_volume_m3
+
+
+def precharge_pressure(d: AccumulatorDesign, th: AccumulatorThermal):
+    """Gas pressure [Pa] of the empty accumulator (SOC = 0) at ambient temperature."""
+    return gas.pressure(th.ambient_temperature_k, specific_volume_from_soc(d, 0.0))
+
+
+def full_pressure_isothermal(d: AccumulatorDesign, th: AccumulatorThermal):
+    """Gas pressure [Pa] of the full accumulator (SOC = 1) at ambient temperature."""
+    return gas.pressure(th.ambient_temperature_k, specific_volume_from_soc(d, 1.0))
+
+
+def system_entropy(d: AccumulatorDesign, th: AccumulatorThermal, v, T):
+    """Entropy [J/K] of gas and foam (same temperature), up to a constant: m_g s(T, v) + m_f c_f ln T.
+
+    Without wall heat transfer eq. (1) conserves it exactly; this defines the ``adiabatic`` fidelity.
+    """
+    return d.gas_mass_kg * gas.entropy(T, v) + th.foam_mass_kg * th.foam_cp_j_kgk * mo.log(T)
+
+
+def adiabatic_temperature(d: AccumulatorDesign, th: AccumulatorThermal, v, iterations: int = 30):
+    """Gas/foam temperature [K] at specific volume ``v`` on the isentrope through the precharge state at
+    ambient temperature (numeric Newton on :func:`system_entropy`)."""
+    T0 = th.ambient_temperature_k
+    S0 = system_entropy(d, th, specific_volume_from_soc(d, 0.0), T0)
+    T = np.full_like(np.asarray(v, float), T0)
+    for _ in range(iterations):
+        f = system_entropy(d, th, v, T) - S0
+        dSdT = (d.gas_mass_kg * gas.cv(T, v) + th.foam_mass_kg * th.foam_cp_j_kgk) / T
+        step = f / dSdT
+        T = T - step
+        if np.all(np.abs(step) < 1e-10 * T):
+            break
+    return T if T.shape else float(T)
+
+
+def rhs(d: AccumulatorDesign, th: AccumulatorThermal, v, T, flow_out_m3_s):
+    """Right-hand sides (dv/dt [m^3/kg/s], dT/dt [K/s]) of eqs. (2) and (1) for the ``thermal`` fidelity."""
+    dv = flow_out_m3_s / d.gas_mass_kg
+    cap = d.gas_mass_kg * gas.cv(T, v) + th.foam_mass_kg * th.foam_cp_j_kgk
+    q_wall = th.wall_conductance_w_k * (th.ambient_temperature_k - T)
+    dT = (q_wall - d.gas_mass_kg * T * gas.dp_dT(T, v) * dv) / cap
+    return dv, dT
+
+
+def stored_energy(d: AccumulatorDesign, th: AccumulatorThermal, v, T):
+    """Gas internal energy [J] relative to the precharge state at ambient temperature (incl. foam)."""
+    v0 = specific_volume_from_soc(d, 0.0)
+    T0 = th.ambient_temperature_k
+    return (d.gas_mass_kg * (gas.internal_energy(T, v) - gas.internal_energy(T0, v0))
+            + th.foam_mass_kg * th.foam_cp_j_kgk * (T - T0))
+
+
+@dataclass(frozen=True)
+class Reservoir:
+    """Low-pressure reservoir. ``constant``: fixed pressure. ``gas``: isothermal BWR nitrogen whose gas volume
+    shrinks by the fluid the accumulator gives up (fluid is conserved between the two vessels).
+    """
+
+    kind: str = "constant"
+    pressure_pa: float = 5e5  # constant kind, and precharge pressure of the gas kind (accumulator full)
+    gas_volume_m3: float = 0.15  # gas kind: gas volume when the accumulator is full (SOC = 1)
+    temperature_k: float = 300.0
+
+    def pressure(self, d: AccumulatorDesign, soc):
+        """Reservoir pressure [Pa] at accumulator state of charge ``soc``."""
+        if self.kind == "constant":
+            return self.pressure_pa + 0.0 * soc
+        v_ref = float(gas.specific_volume(self.temperature_k, self.pressure_pa))
+        m = self.gas_volume_m3 / v_ref
+        v = (self.gas_volume_m3 - (1.0 - soc) * d.fluid_volume_m3) / m
+        return gas.pressure(self.temperature_k, mo.fmax(v, 0.2 * v_ref))
+
+
+def gas_temperature(fidelity: str, d: AccumulatorDesign, th: AccumulatorThermal, v, T_state=None):
+    """Gas temperature [K] for the chosen fidelity (``T_state`` is the state of the ``thermal`` model)."""
+    if fidelity == "isothermal":
+        return th.ambient_temperature_k + 0.0 * v
+    if fidelity == "adiabatic":
+        return adiabatic_temperature(d, th, v)
+    if fidelity == "thermal":
+        if T_state is None:
+            raise ValueError("the thermal fidelity needs the temperature state")
+        return T_state
+    raise ValueError(f"unknown accumulator fidelity {fidelity!r}; expected one of {FIDELITIES}")
+
+
+def soc_bounds_volume(d: AccumulatorDesign) -> tuple[float, float]:
+    """Specific-volume range [m^3/kg] (SOC = 1, SOC = 0)."""
+    return float(specific_volume_from_soc(d, 1.0)), float(specific_volume_from_soc(d, 0.0))
+

@@ -1,0 +1,105 @@
+"""Driveline: 7-speed automatic transmission, torque converter at launch, final drive, PM two-speed box.
+
+Topology (paper Fig. 8, post-transmission PM): engine -> converter -> transmission -> transfer case (the
+PM joins here through its two-speed box) -> propshafts/differentials (final drive) -> wheels. The 6x6
+split through the transfer cases is ideal in speed, so the whole driveline is one equivalent path.
+
+Torque losses are power-direction aware (paper §3.2: "non-power-conserving transformers"):
+output = input * ratio * eta when power flows forward, input * ratio / eta when it flows back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hhv_nlp.models import mathops as mo
+from hhv_nlp.models.torque_converter import TorqueConverter
+
+
+def transmit(T_in, ratio, eta):
+    """Output torque [N m] of a gear stage for input torque ``T_in``, direction aware (continuous, kinked at 0)."""
+    return mo.if_else(T_in >= 0, T_in * ratio * eta, T_in * ratio / eta)
+
+
+def required_input(T_out, ratio, eta):
+    """Input torque [N m] a gear stage needs to deliver ``T_out`` (the inverse of :func:`transmit`)."""
+    return mo.if_else(T_out >= 0, T_out / (ratio * eta), T_out * eta / ratio)
+
+
+@dataclass(frozen=True)
+class Driveline:
+    """Gear data of the truck (vehicle file, paper appendix) and the launch/lock-up logic.
+
+    Parameters
+    ----------
+    gear_ratios, gear_efficiencies : transmission, gear 1..7 [-].
+    final_drive_ratio, final_drive_efficiency : propshafts/differentials [-].
+    wheel_radius_m : dynamic rolling radius.
+    converter : torque converter curves; the converter is open in gear 1 and locked in gears >= 2.
+    engine_inertia_kg_m2 : engine, flywheel and converter pump; accelerated with the locked driveline.
+    """
+
+    gear_ratios: tuple[float, ...]
+    gear_efficiencies: tuple[float, ...]
+    final_drive_ratio: float
+    final_drive_efficiency: float
+    wheel_radius_m: float
+    converter: TorqueConverter
+    engine_inertia_kg_m2: float = 1.5
+    converter_gears: tuple[int, ...] = (1,)
+
+    @property
+    def n_gears(self) -> int:
+        return len(self.gear_ratios)
+
+    def ratio(self, gear):
+        """Transmission ratio for gear number(s) 1..n (numpy arrays allowed)."""
+        return np.asarray(self.gear_ratios)[np.asarray(gear) - 1]
+
+    def efficiency(self, gear):
+        return np.asarray(self.gear_efficiencies)[np.asarray(gear) - 1]
+
+    def propshaft_speed(self, v):
+        """Transmission output / transfer-case speed [rad/s] at vehicle speed ``v`` [m/s]."""
+        return v / self.wheel_radius_m * self.final_drive_ratio
+
+    def propshaft_torque_demand(self, F_wheel):
+        """Torque at the transfer case [N m] that meets tractive force ``F_wheel`` [N] through the final drive."""
+        return required_input(F_wheel * self.wheel_radius_m, self.final_drive_ratio, self.final_drive_efficiency)
+
+    def engine_operating_point(self, v, a, T_out, gear, idle_speed_rad_s, accessory_power_w):
+        """Engine speed [rad/s] and brake torque [N m] that deliver ``T_out`` >= 0 at the transmission output.
+
+        Numeric (numpy) use: ``v``, ``a``, ``T_out`` and ``gear`` broadcast together. In converter gears the
+        engine speed follows the converter (never below idle; converter creep surplus at idle is neglected,
+        as if the transmission went to neutral-at-stop); in locked gears it equals the turbine speed and the
+        engine also accelerates its own inertia. At standstill the engine idles in neutral. Accessories draw
+        ``accessory_power_w`` from the engine at every point.
+
+        Returns
+        -------
+        w_e, T_e, locked : engine speed, brake torque, and whether the converter is locked (bool array).
+        """
+        v, a, T_out, gear = np.broadcast_arrays(np.asarray(v, float), np.asarray(a, float),
+                                                np.asarray(T_out, float), np.asarray(gear))
+        i_g = self.ratio(gear)
+        eta_g = self.efficiency(gear)
+        w_t = self.propshaft_speed(v) * i_g
+        T_t = np.maximum(T_out, 0.0) / (i_g * eta_g)
+        locked = ~np.isin(gear, self.converter_gears)
+        moving = v > 1e-3
+        # converter: engine speed from the explicit inverse; below idle the engine idles; the pump never turns
+        # slower than the turbine allows at the table's last speed ratio (efficiency SR * TR stays <= 1)
+        w_conv = np.maximum(np.maximum(self.converter.engine_speed(w_t, T_t), idle_speed_rad_s),
+                            w_t / self.converter.max_speed_ratio)
+        sr = np.clip(w_t / w_conv, 0.0, self.converter.max_speed_ratio)
+        T_pump = T_t / self.converter.torque_ratio_at(sr)
+        alpha_e = self.propshaft_speed(a) * i_g
+        w_e = np.where(locked, w_t, w_conv)
+        T_e = np.where(locked, T_t + self.engine_inertia_kg_m2 * alpha_e, T_pump)
+        w_e = np.where(moving, w_e, idle_speed_rad_s)
+        T_e = np.where(moving, T_e, 0.0)
+        T_e = T_e + accessory_power_w / np.maximum(w_e, 1.0)
+        return w_e, T_e, locked & moving

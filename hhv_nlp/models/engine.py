@@ -1,0 +1,167 @@
+"""Diesel engine: smooth fuel-rate map, full-load and closed-throttle torque, governor, linear scaling.
+
+Data: ADVISOR ``FC_CI205cat3126_emis.m`` (Caterpillar 3126E, 205 kW rating), see ``data/PROVENANCE.md``.
+The paper's engine is the 246 kW rating of the same block, obtained here by linear scaling with
+``base_scale`` (246 / 205.7 = 1.196); the design variable ``s`` (Table 1) scales on top of it:
+
+    T_max,s(w) = k T_max(w),    mdot_s(w, T) = k mdot(w, T / k),    k = base_scale * s.
+
+The table is turned into a C2 surface in three steps (documented in docs/models.md):
+1. values above the full-load curve are ADVISOR fill-ins (they even fall with torque); they are replaced by a
+   linear extrapolation in torque of the last valid points so the spline does not ring at the boundary;
+2. the grid is extended to the governor's high idle by linear extrapolation in speed;
+3. a least-squares smoothing bicubic spline (scipy) is resampled on the grid and carried by CasADi's
+   ``interpolant(..., 'bspline')``, which evaluates on SX/MX (NLPs) and on numpy arrays (simulation, DP).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import pandas as pd
+from scipy.interpolate import RectBivariateSpline
+
+from hhv_nlp.data import data_path
+from hhv_nlp.models import mathops as mo
+from hhv_nlp.models.tables import SmoothTable
+
+RPM = np.pi / 30.0  # rad/s per rev/min
+
+
+@dataclass(frozen=True)
+class EngineMapData:
+    """The raw engine table as read from the packaged CSV files (ADVISOR rating, unscaled)."""
+
+    speed_rad_s: np.ndarray  # (n_w,)
+    torque_nm: np.ndarray  # (n_T,)
+    fuel_g_s: np.ndarray  # (n_w, n_T)
+    max_torque_nm: np.ndarray  # (n_w,)
+    closed_throttle_torque_nm: np.ndarray  # (n_w,)
+
+    @classmethod
+    def load(cls, fuel_map_csv: str | None = None, torque_csv: str | None = None) -> EngineMapData:
+        fm = pd.read_csv(fuel_map_csv or data_path("engine", "cat3126e_205kw_fuel_map.csv"), comment="#",
+                         index_col=0)
+        tl = pd.read_csv(torque_csv or data_path("engine", "cat3126e_205kw_torque_limits.csv"), comment="#")
+        w = fm.index.to_numpy(float)
+        if not np.allclose(tl["speed_rad_s"].to_numpy(float), w):
+            raise ValueError("engine torque-limit speeds do not match the fuel-map speeds")
+        return cls(w, fm.columns.to_numpy(float), fm.to_numpy(float), tl["max_torque_nm"].to_numpy(float),
+                   tl["closed_throttle_torque_nm"].to_numpy(float))
+
+
+@dataclass(frozen=True)
+class Engine:
+    """Engine model for one parameter set. Scaling by the design variable is an argument of each method.
+
+    Parameters
+    ----------
+    data : the raw ADVISOR table.
+    base_scale : linear scale from the ADVISOR 205 kW rating to the truck's baseline engine [-].
+    idle_speed_rad_s : idle speed; the engine never runs slower while it is connected.
+    rated_speed_rad_s : speed above which the governor cuts torque.
+    high_idle_speed_rad_s : governor's zero-torque speed.
+    smoothing : scipy smoothing factor per grid point, in (g/s)^2, for the least-squares spline.
+    fuel_cut_overrun : if True, zero fuel when the engine is dragged (closed throttle) above idle.
+    """
+
+    data: EngineMapData
+    base_scale: float = 1.196
+    idle_speed_rad_s: float = 700 * RPM
+    rated_speed_rad_s: float = 2400 * RPM
+    high_idle_speed_rad_s: float = 2700 * RPM
+    smoothing: float = 3e-6
+    fuel_cut_overrun: bool = False
+
+    # ------------------------------------------------------------------ table preparation
+    @cached_property
+    def _extended_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cleaned and extended (speed, torque, fuel) grid of the *unscaled* table, before smoothing."""
+        d = self.data
+        T = np.concatenate([[0.0], d.torque_nm])  # a zero-torque column, equal to the 1 N m one
+        F = np.concatenate([d.fuel_g_s[:, :1], d.fuel_g_s], axis=1)
+        F = F.copy()
+        for i, tmax in enumerate(d.max_torque_nm):
+            valid = np.nonzero(T <= tmax)[0]
+            j1, j0 = valid[-1], valid[-2]
+            slope = (F[i, j1] - F[i, j0]) / (T[j1] - T[j0])
+            above = T > tmax
+            F[i, above] = F[i, j1] + slope * (T[above] - T[j1])
+        # extend in speed to cover the governor range, slope of the last 5 rows (a robust secant)
+        w = d.speed_rad_s
+        w_ext = np.arange(w[-1] + 5.0, self.high_idle_speed_rad_s + 25.0, 5.0)
+        slope_w = (F[-1] - F[-6]) / (w[-1] - w[-6])
+        F_ext = F[-1] + np.outer(w_ext - w[-1], slope_w)
+        return np.concatenate([w, w_ext]), T, np.vstack([F, F_ext])
+
+    @cached_property
+    def _fuel_table(self) -> SmoothTable:
+        w, T, F = self._extended_table
+        spl = RectBivariateSpline(w, T, F, kx=3, ky=3, s=self.smoothing * F.size)
+        return SmoothTable("fuel_rate_unscaled", [w, T], spl(w, T))
+
+    @cached_property
+    def _tmax_table(self) -> SmoothTable:
+        """Full-load torque of the unscaled table, extended linearly past rated speed (governor applied later)."""
+        d = self.data
+        w, tm = d.speed_rad_s, d.max_torque_nm
+        w_ext = np.arange(w[-1] + 5.0, self.high_idle_speed_rad_s + 25.0, 5.0)
+        slope = (tm[-1] - tm[-4]) / (w[-1] - w[-4])
+        return SmoothTable("tmax_unscaled", [np.concatenate([w, w_ext])],
+                           np.concatenate([tm, tm[-1] + slope * (w_ext - w[-1])]))
+
+    @cached_property
+    def _tct_table(self) -> SmoothTable:
+        d = self.data
+        return SmoothTable("closed_throttle_unscaled", [d.speed_rad_s], d.closed_throttle_torque_nm)
+
+    # ------------------------------------------------------------------ model equations
+    def scale(self, s=1.0):
+        """Total linear scale k = base_scale * s relative to the ADVISOR table [-]."""
+        return self.base_scale * s
+
+    def max_torque(self, w, s=1.0, eps_nm: float = 5.0):
+        """Full-load brake torque [N m] at speed ``w`` [rad/s] for design scale ``s``.
+
+        Above rated speed the governor cuts torque linearly to zero at high idle. The kink between the
+        table curve and the governor line is rounded with ``eps_nm`` so the constraint is C-infinity.
+        """
+        k = self.scale(s)
+        curve = self._tmax_table(w)
+        t_rated = self._tmax_table(self.rated_speed_rad_s)
+        gov = t_rated * (self.high_idle_speed_rad_s - w) / (self.high_idle_speed_rad_s - self.rated_speed_rad_s)
+        return k * mo.smooth_min(curve, gov, eps_nm)
+
+    def closed_throttle_torque(self, w, s=1.0):
+        """Motoring (closed-throttle) torque [N m], negative, scaled with the engine."""
+        return self.scale(s) * self._tct_table(w)
+
+    def fuel_rate(self, w, T, s=1.0):
+        """Fuel mass flow [g/s] at speed ``w`` [rad/s] and brake torque ``T`` [N m] (C2 in both).
+
+        ``T`` below zero is evaluated at zero torque (the engine is motored by the driveline at closed
+        throttle): idle-level fuel, or zero above idle when ``fuel_cut_overrun`` is set.
+        """
+        k = self.scale(s)
+        Tu = mo.fmax(T, 0.0) / k if not mo.is_symbolic(T) else T / k
+        m = k * self._fuel_table(w, Tu)
+        if self.fuel_cut_overrun and not mo.is_symbolic(w, T):
+            m = np.where((np.asarray(T) < 0) & (np.asarray(w) > self.idle_speed_rad_s + 1.0), 0.0, m)
+        return m
+
+    def table_fuel_rate(self, w, T, s=1.0):
+        """The raw table (bilinear, unscaled grid), for error checks against the smooth map [g/s]."""
+        from scipy.interpolate import RegularGridInterpolator
+
+        k = self.scale(s)
+        d = self.data
+        f = RegularGridInterpolator((d.speed_rad_s, d.torque_nm), d.fuel_g_s)
+        return k * f(np.column_stack([np.ravel(w), np.ravel(T) / k])).reshape(np.shape(w))
+
+    def bsfc(self, w, T, s=1.0):
+        """Brake-specific fuel consumption [g/kWh]; inf where the power is not positive."""
+        P_kw = np.asarray(w) * np.asarray(T) / 1e3
+        m = self.fuel_rate(w, T, s)
+        return np.where(P_kw > 1e-3, m * 3600.0 / np.where(P_kw > 1e-3, P_kw, 1.0), np.inf)

@@ -1,0 +1,48 @@
+"""Smooth lookup tables usable symbolically (CasADi) and numerically (numpy), one object for both.
+
+CasADi's ``interpolant(..., 'bspline')`` evaluates to 0 outside its grid, which would, for example, make an
+engine slightly below idle burn no fuel. Every table here therefore clamps its inputs to the grid first; the
+solvers' bounds keep operating points inside the grid, so the clamp only guards against round-off.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+
+from hhv_nlp.models import mathops as mo
+
+
+class SmoothTable:
+    """C2 cubic B-spline through gridded values, clamped to the grid.
+
+    Parameters
+    ----------
+    name : CasADi function name.
+    grids : one increasing 1-D grid per input dimension.
+    values : array of shape ``tuple(len(g) for g in grids)``.
+    """
+
+    def __init__(self, name: str, grids: Sequence[np.ndarray], values: np.ndarray):
+        self.grids = [np.asarray(g, dtype=float) for g in grids]
+        values = np.asarray(values, dtype=float)
+        if values.shape != tuple(len(g) for g in self.grids):
+            raise ValueError(f"table {name}: values shape {values.shape} does not match the grids")
+        self.lower = [float(g[0]) for g in self.grids]
+        self.upper = [float(g[-1]) for g in self.grids]
+        self.fun = ca.interpolant(name, "bspline", self.grids, values.ravel(order="F"))
+
+    def __call__(self, *args):
+        if len(args) != len(self.grids):
+            raise TypeError(f"table takes {len(self.grids)} inputs, got {len(args)}")
+        clamped = [mo.fmin(mo.fmax(a, lo), hi) for a, lo, hi in zip(args, self.lower, self.upper, strict=True)]
+        if mo.is_symbolic(*clamped):
+            return self.fun(ca.vertcat(*clamped))
+        arrs = np.broadcast_arrays(*[np.asarray(a, dtype=float) for a in clamped])
+        shape = arrs[0].shape
+        if arrs[0].size == 0:
+            return np.zeros(shape)
+        out = np.asarray(self.fun(np.vstack([a.reshape(1, -1) for a in arrs]))).reshape(shape)
+        return float(out) if shape == () else out

@@ -1,0 +1,84 @@
+"""Figures (PNG, headless matplotlib): speed and gear over time, engine points on the BSFC map, cycles,
+pump/motor efficiency map."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hhv_nlp.cycles import MPH, Cycle  # noqa: E402
+from hhv_nlp.models.engine import RPM, Engine  # noqa: E402
+
+
+def bsfc_axes(ax, engine: Engine, s: float = 1.0) -> None:
+    """BSFC contours [g/kWh] over speed [rpm] and torque [N m], with the full-load curve."""
+    w = np.linspace(engine.idle_speed_rad_s, engine.high_idle_speed_rad_s, 120)
+    tmax = engine.max_torque(w, s)
+    T = np.linspace(10.0, tmax.max(), 100)
+    W, TT = np.meshgrid(w, T)
+    b = engine.bsfc(W, TT, s)
+    b = np.where(TT <= engine.max_torque(W, s), b, np.nan)
+    cs = ax.contour(W / RPM, TT, b, levels=[205, 210, 215, 220, 230, 240, 260, 300, 350, 450], cmap="viridis",
+                    linewidths=0.8)
+    ax.clabel(cs, fontsize=7, fmt="%d")
+    ax.plot(w / RPM, tmax, "k-", lw=1.5, label="full load")
+    ax.set_xlabel("engine speed [rpm]")
+    ax.set_ylabel("engine torque [N m]")
+
+
+def figure_speed_gear(ts, path: Path, title: str = "") -> None:
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
+    a1.plot(ts["time_s"], ts["speed_mps"] / MPH, lw=0.8)
+    a1.set_ylabel("speed [mph]")
+    a1.set_title(title)
+    a2.step(ts["time_s"], ts["gear"], where="post", lw=0.7)
+    a2.set_ylabel("gear (0 = stopped)")
+    a2.set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def figure_engine_points(ts, engine: Engine, s: float, path: Path, title: str = "") -> None:
+    fig, ax = plt.subplots(figsize=(7, 5))
+    bsfc_axes(ax, engine, s)
+    m = ts["speed_mps"] > 0
+    ax.scatter(ts["engine_speed_rad_s"][m] / RPM, ts["engine_torque_nm"][m], s=4, c="C3", alpha=0.5,
+               label="operating points")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(title or "engine operating points on the BSFC map [g/kWh]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def figure_cycle(cycle: Cycle, path: Path) -> None:
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 5), sharex=True)
+    segs = list(dict.fromkeys(cycle.segment.tolist()))
+    for i, sname in enumerate(segs):
+        m = cycle.segment == sname
+        a1.plot(cycle.time_s[m], cycle.speed_mps[m] / MPH, ".", ms=1.5, color=f"C{i}", label=sname)
+    a1.set_ylabel("speed [mph]")
+    a1.legend(fontsize=8, markerscale=6)
+    a1.set_title(f"cycle {cycle.name}: {cycle.duration_s:.0f} s, {cycle.distance_m / 1e3:.2f} km")
+    ds = np.concatenate([[0.0], np.cumsum(cycle.v_mean * cycle.dt)])
+    elev = np.concatenate([[0.0], np.cumsum(np.tan(cycle.grade_mean) * cycle.v_mean * cycle.dt)])
+    a2.plot(cycle.time_s, elev, lw=1)
+    a2.set_ylabel("elevation [m]")
+    a2.set_xlabel("time [s]")
+    del ds
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def conventional_figures(results, folder: Path, engine: Engine, s: float) -> list[str]:
+    ts = results.timeseries
+    figure_speed_gear(ts, folder / "speed_gear.png", f"{results.problem_name}: speed and gear")
+    figure_engine_points(ts, engine, s, folder / "engine_bsfc.png")
+    return ["speed_gear.png", "engine_bsfc.png"]

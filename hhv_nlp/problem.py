@@ -1,0 +1,273 @@
+"""Problem files: YAML -> validated :class:`Problem`, and vehicle files -> :class:`~hhv_nlp.models.powertrain.Truck`.
+
+Paths inside a problem file (vehicle, cycle, output) are relative to that file. Every error names the file,
+the key, what was expected and the allowed range (Table 1 bounds for the design variables).
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from hhv_nlp.cycles import BUILTIN_CYCLES, Cycle, CycleError, load_cycle
+from hhv_nlp.data import data_path
+from hhv_nlp.models.accumulator import FIDELITIES
+from hhv_nlp.schema import REQUIRED, Field, ProblemError, validate
+
+# Table 1 of the paper: design variables and their bounds.
+DESIGN_BOUNDS: dict[str, tuple[float, float, str]] = {
+    "engine_scale": (0.9, 1.1, "-"),
+    "pm_displacement_l": (0.125, 0.5, "L/rev"),
+    "pm_gear_ratio": (1.5, 3.0, "-"),
+    "acc_fluid_volume_l": (10.0, 112.5, "L"),
+    "acc_gas_volume_min_l": (62.0, 112.5, "L"),
+    "acc_gas_mass_kg": (10.5, 31.5, "kg"),
+}
+DESIGN_SPEC = {k: Field("number", None, lo, hi, unit=u) for k, (lo, hi, u) in DESIGN_BOUNDS.items()}
+
+N = Field("number")
+POS = Field("number", lo=0.0)
+EFF = Field("number", lo=0.0, hi=1.0)
+
+VEHICLE_SPEC: dict[str, Any] = {
+    "name": Field("str", "vehicle"),
+    "vehicle": {
+        "sprung_mass_kg": Field("number", lo=1.0),
+        "unsprung_masses_kg": Field("numbers", lo=0.0, min_length=1),
+        "wheel_radius_m": Field("number", lo=0.1, hi=2.0),
+        "drag_coefficient": Field("number", lo=0.0, hi=3.0),
+        "frontal_area_m2": Field("number", lo=0.0, hi=30.0),
+        "wheel_inertia_kg_m2": POS,
+        "air_density_kg_m3": Field("number", lo=0.5, hi=1.5),
+        "rolling_resistance": Field("mapping"),
+        "accessory_power_w": Field("number", lo=0.0, hi=50e3),
+    },
+    "engine": {
+        "base_scale": Field("number", lo=0.1, hi=10.0),
+        "idle_speed_rpm": Field("number", lo=300.0, hi=1500.0),
+        "rated_speed_rpm": Field("number", lo=1000.0, hi=5000.0),
+        "high_idle_speed_rpm": Field("number", lo=1000.0, hi=6000.0),
+        "inertia_kg_m2": POS,
+        "fuel_lhv_j_kg": Field("number", lo=1e6),
+        "fuel_density_kg_l": Field("number", lo=0.5, hi=1.2),
+        "fuel_cut_overrun": Field("bool", False),
+        "map_smoothing": Field("number", 3e-6, lo=0.0, hi=1e-2),
+    },
+    "transmission": {
+        "gear_ratios": Field("numbers", lo=0.1, hi=20.0, min_length=1),
+        "gear_efficiencies": Field("numbers", lo=0.5, hi=1.0, min_length=1),
+        "final_drive_ratio": Field("number", lo=0.5, hi=30.0),
+        "final_drive_efficiency": Field("number", lo=0.5, hi=1.0),
+    },
+    "torque_converter": {
+        "speed_ratio": Field("numbers", lo=0.0, hi=1.0, min_length=3, increasing=True),
+        "torque_ratio": Field("numbers", lo=0.5, hi=5.0, min_length=3),
+        "capacity_factor": Field("numbers", lo=0.1, hi=100.0, min_length=3),
+    },
+    "shift_schedule": {
+        "pedal": Field("numbers", lo=0.0, hi=1.0, min_length=2, increasing=True),
+        "upshift_rpm": Field("numbers", lo=300.0, hi=6000.0, min_length=2),
+        "downshift_rpm": Field("numbers", lo=300.0, hi=6000.0, min_length=2),
+    },
+    "pump_motor": {
+        "C_s": POS, "C_st": POS, "C_v": POS, "C_f": Field("number", lo=0.0, hi=0.5), "C_h": POS,
+        "bulk_modulus_pa": Field("number", lo=1e8),
+        "viscosity_pa_s": Field("number", lo=1e-4, hi=1.0),
+        "density_kg_m3": Field("number", lo=500.0, hi=1200.0),
+        "group_speed_unit": Field("str", "rpm", choices=("rpm", "rad_s")),
+        "speed_limit_rpm_ref": Field("number", lo=100.0),
+        "speed_limit_displacement_ref_l": Field("number", lo=0.01),
+        "box_efficiency": Field("number", lo=0.5, hi=1.0),
+    },
+    "accumulator": {
+        "foam_mass_kg": POS, "foam_cp_j_kgk": POS, "wall_conductance_w_k": POS,
+        "ambient_temperature_k": Field("number", lo=200.0, hi=400.0),
+        "max_pressure_bar": Field("number", lo=10.0, hi=1000.0),
+    },
+    "reservoir": {
+        "kind": Field("str", "constant", choices=("constant", "gas")),
+        "pressure_bar": Field("number", lo=0.5, hi=50.0),
+        "gas_volume_l": Field("number", 150.0, lo=1.0),
+    },
+    "design": DESIGN_SPEC,
+}
+
+TASKS = ("simulate",)
+CONTROLLERS = ("stock",)
+
+PROBLEM_SPEC: dict[str, Any] = {
+    "name": Field("str"),
+    "description": Field("str", ""),
+    "task": Field("str", choices=TASKS),
+    "vehicle": Field("path", "fmtv"),
+    "vehicle_overrides": Field("mapping", {}),
+    "powertrain": Field("str", "conventional", choices=("conventional", "hybrid")),
+    "design": DESIGN_SPEC,
+    "cycle": Field("path", "fmtv"),
+    "model": {
+        "accumulator": Field("str", "thermal", choices=FIDELITIES),
+        "reservoir": Field("str", None, choices=("constant", "gas")),
+    },
+    "controller": Field("str", "stock", choices=CONTROLLERS),
+    "solver": Field("mapping", {}),
+    "output": Field("path", None),
+}
+
+
+@dataclass
+class Problem:
+    """A validated problem. ``vehicle`` is the validated vehicle mapping with overrides applied."""
+
+    name: str
+    task: str
+    source: Path
+    vehicle_name: str
+    vehicle: dict
+    powertrain: str
+    design: dict[str, float]
+    cycle_spec: str
+    cycle: Cycle
+    accumulator_fidelity: str
+    controller: str
+    solver: dict
+    output: Path
+    description: str = ""
+    file_hash: str = ""
+    raw: dict = field(default_factory=dict)
+
+
+def _read_yaml(path: Path) -> Any:
+    if not path.is_file():
+        raise ProblemError(f"{path}: file not found")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProblemError(f"{path}: cannot be read ({exc})") from None
+    try:
+        return yaml.safe_load(text), text
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        loc = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ProblemError(f"{path}: not valid YAML{loc}: {problem}") from None
+
+
+def load_vehicle(spec: str, base_dir: Path | None = None, overrides: dict | None = None,
+                 origin: str = "") -> tuple[str, dict]:
+    """Load and validate a vehicle file (built-in name 'fmtv' or a path), applying dotted-key overrides."""
+    if spec == "fmtv":
+        path = data_path("vehicles", "fmtv.yaml")
+    else:
+        path = Path(spec)
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        if not path.is_file():
+            raise ProblemError(f"{origin}: key 'vehicle': file {path} not found (built-in vehicles: fmtv)")
+    data, _ = _read_yaml(path)
+    data = copy.deepcopy(data)
+    for dotted, value in (overrides or {}).items():
+        parts = str(dotted).split(".")
+        node = data
+        node_spec: Any = VEHICLE_SPEC
+        for p in parts[:-1]:
+            if not isinstance(node_spec, dict) or p not in node_spec or not isinstance(node_spec[p], dict):
+                raise ProblemError(f"{origin}: key 'vehicle_overrides.{dotted}': no such vehicle parameter group "
+                                   f"'{p}'")
+            node_spec = node_spec[p]
+            node = node.setdefault(p, {})
+        if not isinstance(node_spec, dict) or parts[-1] not in node_spec:
+            raise ProblemError(f"{origin}: key 'vehicle_overrides.{dotted}': no such vehicle parameter")
+        node[parts[-1]] = value
+    where = f"{path}" if not overrides else f"{path} (with vehicle_overrides from {origin})"
+    v = validate(data, VEHICLE_SPEC, where)
+    _check_vehicle_consistency(v, where)
+    return str(path), v
+
+
+def _check_vehicle_consistency(v: dict, src: str) -> None:
+    tr = v["transmission"]
+    if len(tr["gear_ratios"]) != len(tr["gear_efficiencies"]):
+        raise ProblemError(f"{src}: key 'transmission.gear_efficiencies': expected one efficiency per gear "
+                           f"({len(tr['gear_ratios'])}), got {len(tr['gear_efficiencies'])}")
+    if any(b >= a for a, b in zip(tr["gear_ratios"], tr["gear_ratios"][1:], strict=False)):
+        raise ProblemError(f"{src}: key 'transmission.gear_ratios': expected decreasing ratios (1st gear first)")
+    tc = v["torque_converter"]
+    if not len(tc["speed_ratio"]) == len(tc["torque_ratio"]) == len(tc["capacity_factor"]):
+        raise ProblemError(f"{src}: key 'torque_converter': speed_ratio, torque_ratio and capacity_factor "
+                           "must have the same length")
+    ss = v["shift_schedule"]
+    if not len(ss["pedal"]) == len(ss["upshift_rpm"]) == len(ss["downshift_rpm"]):
+        raise ProblemError(f"{src}: key 'shift_schedule': pedal, upshift_rpm and downshift_rpm must have the same "
+                           "length")
+    if any(d >= u for d, u in zip(ss["downshift_rpm"], ss["upshift_rpm"], strict=True)):
+        raise ProblemError(f"{src}: key 'shift_schedule.downshift_rpm': expected each value below the upshift "
+                           "line (hysteresis)")
+    e = v["engine"]
+    if not e["idle_speed_rpm"] < e["rated_speed_rpm"] < e["high_idle_speed_rpm"]:
+        raise ProblemError(f"{src}: key 'engine': expected idle_speed_rpm < rated_speed_rpm < high_idle_speed_rpm")
+    rr = v["vehicle"]["rolling_resistance"]
+    if "default" not in rr:
+        raise ProblemError(f"{src}: key 'vehicle.rolling_resistance.default': missing (used for cycles without "
+                           "segments)")
+    for k, val in rr.items():
+        if not isinstance(val, (int, float)) or isinstance(val, bool) or not 0.0 <= val <= 0.2:
+            raise ProblemError(f"{src}: key 'vehicle.rolling_resistance.{k}': expected a number in [0, 0.2], "
+                               f"got {val!r}")
+    for k, val in v["design"].items():
+        if val is None:
+            raise ProblemError(f"{src}: missing required key 'design.{k}'")
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Read, validate and resolve a problem file. Raises :class:`ProblemError` with a one-line message."""
+    path = Path(path)
+    data, text = _read_yaml(path)
+    src = str(path)
+    if not isinstance(data, dict):
+        raise ProblemError(f"{src}: expected a mapping of keys at the top level, got {type(data).__name__}")
+    p = validate(data, PROBLEM_SPEC, src)
+    base = path.resolve().parent
+    vpath, vehicle = load_vehicle(p["vehicle"], base, p["vehicle_overrides"], src)
+    design = dict(vehicle["design"])
+    design.update({k: v for k, v in p["design"].items() if v is not None})
+    if p["powertrain"] == "conventional":
+        extra = [k for k, v in p["design"].items() if v is not None and k != "engine_scale"]
+        if extra:
+            raise ProblemError(f"{src}: key 'design.{extra[0]}': a conventional powertrain has no hybrid design "
+                               "variables (only engine_scale)")
+    if p["model"]["reservoir"] is not None:
+        vehicle["reservoir"]["kind"] = p["model"]["reservoir"]
+    try:
+        cycle = load_cycle(p["cycle"], base)
+    except CycleError as exc:
+        raise ProblemError(f"{src}: key 'cycle': {exc}") from None
+    _check_segments(cycle, vehicle, src, p["cycle"])
+    if p["output"] is not None:
+        out = Path(p["output"])
+        out = out if out.is_absolute() else base / out
+    else:
+        out = Path("results") / p["name"]
+    if p["controller"] not in CONTROLLERS:
+        raise ProblemError(f"{src}: key 'controller': {p['controller']!r} is not available")
+    return Problem(name=p["name"], task=p["task"], source=path, vehicle_name=vpath, vehicle=vehicle,
+                   powertrain=p["powertrain"], design=design, cycle_spec=p["cycle"], cycle=cycle,
+                   accumulator_fidelity=p["model"]["accumulator"], controller=p["controller"], solver=p["solver"],
+                   output=out, description=p["description"], file_hash=hashlib.sha256(text.encode()).hexdigest(),
+                   raw=data)
+
+
+def _check_segments(cycle: Cycle, vehicle: dict, src: str, spec: str) -> None:
+    rr = vehicle["vehicle"]["rolling_resistance"]
+    for seg in set(cycle.segment.tolist()):
+        if seg not in rr and seg != "default":
+            raise ProblemError(f"{src}: key 'cycle': segment {seg!r} of cycle {spec!r} has no rolling resistance "
+                               f"in the vehicle file (known: {', '.join(rr)})")
+
+
+__all__ = ["Problem", "ProblemError", "load_problem", "load_vehicle", "DESIGN_BOUNDS", "BUILTIN_CYCLES",
+           "REQUIRED"]

@@ -1,0 +1,85 @@
+"""One result type for every task: summary.json, timeseries.csv, figures; atomic writing; loading.
+
+A results folder is written to a temporary sibling folder and moved into place only when complete, so an
+interrupted or failed run never leaves a half-written folder and never destroys an earlier one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+
+@dataclass
+class Results:
+    task: str
+    problem_name: str
+    summary: dict
+    timeseries: pd.DataFrame | None = None
+    extra_tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+
+    def full_summary(self, meta: dict | None = None) -> dict:
+        out = {"task": self.task, "problem": self.problem_name}
+        out.update(self.summary)
+        if meta:
+            out.update(meta)
+        return out
+
+
+def write_results(results: Results, out_dir: Path, meta: dict,
+                  figures: Callable[[Results, Path], list[str]] | None = None) -> Path:
+    """Write summary.json, timeseries.csv and figures into ``out_dir`` atomically; returns ``out_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    try:
+        summary = results.full_summary(meta)
+        figs: list[str] = []
+        if results.timeseries is not None:
+            results.timeseries.to_csv(tmp / "timeseries.csv", index=False, float_format="%.6g")
+        for name, table in results.extra_tables.items():
+            table.to_csv(tmp / f"{name}.csv", index=False, float_format="%.6g")
+        if figures is not None:
+            figs = figures(results, tmp)
+        summary["figures"] = figs
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+        backup = None
+        if out_dir.exists():
+            backup = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
+            os.replace(out_dir, backup)
+        os.replace(tmp, out_dir)
+        if backup is not None:
+            shutil.rmtree(backup, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o)}")
+
+
+def load_results(folder: Path) -> Results:
+    folder = Path(folder)
+    summary = json.loads((folder / "summary.json").read_text())
+    ts_path = folder / "timeseries.csv"
+    ts = pd.read_csv(ts_path) if ts_path.exists() else None
+    return Results(summary.get("task", ""), summary.get("problem", ""), summary, ts)
