@@ -56,7 +56,7 @@ VEHICLE_SPEC: dict[str, Any] = {
         "fuel_lhv_j_kg": Field("number", lo=1e6),
         "fuel_density_kg_l": Field("number", lo=0.5, hi=1.2),
         "fuel_cut_overrun": Field("bool", False),
-        "map_smoothing": Field("number", 3e-6, lo=0.0, hi=1e-2),
+        "map_smoothing": Field("number", 1e-6, lo=0.0, hi=1e-2),
     },
     "transmission": {
         "gear_ratios": Field("numbers", lo=0.1, hi=20.0, min_length=1),

@@ -72,22 +72,48 @@ class Engine:
     idle_speed_rad_s: float = 700 * RPM
     rated_speed_rad_s: float = 2400 * RPM
     high_idle_speed_rad_s: float = 2700 * RPM
-    smoothing: float = 3e-6
+    smoothing: float = 1e-6
     fuel_cut_overrun: bool = False
 
     # ------------------------------------------------------------------ table preparation
+    BOUNDARY_MARGIN_NM = 25.0  # cells closer than this to the full-load curve are ADVISOR boundary fill-ins
+    FILL_TORQUE_NM = 101.0  # below this torque the ADVISOR file holds a straight-line fill from the 1 N m value
+
+    def cleaned_table(self) -> np.ndarray:
+        """The raw table with its low-load fill-in redrawn monotone (unscaled, same grid as the file).
+
+        In the ADVISOR file the columns between 1 and 101 N m are a linear fill whose slope overshoots the
+        101 N m value in most rows, so fuel would fall with torque there; they are replaced by the straight
+        line between the 1 N m and 101 N m values of each row.
+        """
+        d = self.data
+        F = d.fuel_g_s.copy()
+        T = d.torque_nm
+        j_fill = int(np.nonzero(T == self.FILL_TORQUE_NM)[0][0])
+        frac = (T[1:j_fill] - T[0]) / (T[j_fill] - T[0])
+        F[:, 1:j_fill] = F[:, :1] + np.outer(F[:, j_fill] - F[:, 0], frac)
+        return F
+
+    def trusted_cells(self) -> np.ndarray:
+        """Boolean mask (n_w, n_T) of raw-table cells that are measurements, not fill-ins: the 1 N m column and
+        101 N m up to ``BOUNDARY_MARGIN_NM`` below the full-load curve."""
+        d = self.data
+        T = d.torque_nm[None, :]
+        band = (T >= self.FILL_TORQUE_NM) & (T <= d.max_torque_nm[:, None] - self.BOUNDARY_MARGIN_NM)
+        return band | (T == d.torque_nm[0])
+
     @cached_property
     def _extended_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cleaned and extended (speed, torque, fuel) grid of the *unscaled* table, before smoothing."""
         d = self.data
         T = np.concatenate([[0.0], d.torque_nm])  # a zero-torque column, equal to the 1 N m one
         F = np.concatenate([d.fuel_g_s[:, :1], d.fuel_g_s], axis=1)
-        F = F.copy()
+        F[:, 1:] = self.cleaned_table()
         for i, tmax in enumerate(d.max_torque_nm):
-            valid = np.nonzero(T <= tmax)[0]
+            valid = np.nonzero(T <= tmax - self.BOUNDARY_MARGIN_NM)[0]
             j1, j0 = valid[-1], valid[-2]
             slope = (F[i, j1] - F[i, j0]) / (T[j1] - T[j0])
-            above = T > tmax
+            above = T > T[j1]
             F[i, above] = F[i, j1] + slope * (T[above] - T[j1])
         # extend in speed to cover the governor range, slope of the last 5 rows (a robust secant)
         w = d.speed_rad_s

@@ -16,7 +16,7 @@ vehicle:
     primary: 0.0094                   # [C] paved primary road
     secondary: 0.012                  # [K] loose, rough surface
     cross_country: 0.02               # [K] off road (gravel / dirt: 0.02 - 0.03)
-  accessory_power_w: 6000.0           # [K] fan, compressor, alternator, steering pump (a few kW - 15 kW)
+  accessory_power_w: 4520.0           # [K] fan, compressor, alternator, steering pump (a few kW - 15 kW)
 engine:
   base_scale: 1.196                   # [C] ADVISOR Cat 3126E 205 kW -> the paper's 246 kW rating [A]
   idle_speed_rpm: 700                 # [C] = lowest speed of the map
@@ -26,7 +26,7 @@ engine:
   fuel_lhv_j_kg: 42.78e+6             # ADVISOR map file
   fuel_density_kg_l: 0.839            # ADVISOR map file
   fuel_cut_overrun: false             # [C] true: no fuel while motored above idle
-  map_smoothing: 3.0e-6               # [C] least-squares spline factor per grid point, (g/s)^2
+  map_smoothing: 1.0e-6               # [C] least-squares spline factor per grid point, (g/s)^2
 transmission:
   gear_ratios: [6.929, 4.1846, 2.2371, 1.6911, 1.2, 0.8998, 0.783]                  # [A]
   gear_efficiencies: [0.9661, 0.9743, 0.9767, 0.9788, 0.985, 0.9772, 0.9761]      # [A]

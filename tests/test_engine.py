@@ -1,0 +1,95 @@
+"""Engine: smooth map against the table, scaling law, limits, smoothness, symbolic == numeric."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from hhv_nlp.models.engine import RPM, Engine, EngineMapData
+
+
+@pytest.fixture(scope="module")
+def engine():
+    return Engine(EngineMapData.load())
+
+
+def test_smooth_map_within_1_percent_of_table_at_grid_points(engine):
+    d = engine.data
+    k = engine.scale(1.0)
+    W, T = np.meshgrid(d.speed_rad_s, d.torque_nm, indexing="ij")
+    # the operating range, less the ADVISOR fill-ins (low-load straight line, last cells at full load)
+    inside = engine.trusted_cells()
+    smooth = engine.fuel_rate(W, T * k, 1.0)
+    table = d.fuel_g_s * k
+    rel = np.abs(smooth / table - 1)[inside]
+    assert inside.sum() > 3500
+    assert rel.max() <= 0.01
+    assert np.sqrt(np.mean(rel**2)) <= 0.002
+
+
+def test_cleaned_table_is_monotone_at_low_load(engine):
+    F = engine.cleaned_table()
+    low = engine.data.torque_nm <= engine.FILL_TORQUE_NM
+    assert np.all(np.diff(F[:, low], axis=1) > 0)
+    assert np.all(engine.data.fuel_g_s[:, low][:, [0, -1]] == F[:, low][:, [0, -1]])
+
+
+def test_min_bsfc_matches_data_readme(engine):
+    # shared data README: 202.8 g/kWh at 1620 rpm, 1041 N m (unscaled table); BSFC is invariant to scaling
+    k = engine.scale(1.0)
+    w = np.linspace(100, 240, 141)
+    T = np.linspace(600, 1080, 97) * k
+    W, TT = np.meshgrid(w, T, indexing="ij")
+    b = np.where(TT <= engine.max_torque(W, 1.0), engine.bsfc(W, TT, 1.0), np.inf)
+    i = np.unravel_index(np.argmin(b), b.shape)
+    assert b[i] == pytest.approx(202.8, abs=1.5)
+    assert 1450 < w[i[0]] / RPM < 1800
+
+
+def test_linear_scaling_law(engine):
+    w, T = 160.0, 700.0
+    for s in (0.9, 1.0, 1.1):
+        k = engine.scale(s)
+        assert engine.max_torque(w, s) == pytest.approx(s * engine.max_torque(w, 1.0), rel=1e-12)
+        assert engine.fuel_rate(w, T, s) == pytest.approx(k * engine.fuel_rate(w, T * engine.scale(1.0) / k, 1.0)
+                                                          / engine.scale(1.0) * k / k, rel=1e-12)
+    # rated power of the baseline: the paper's 246 kW (at its peak near 2180 rpm after scaling 205.7 kW)
+    w = np.linspace(180, 251.3, 300)
+    assert (w * engine.max_torque(w, 1.0)).max() / 1e3 == pytest.approx(246.0, rel=0.01)
+
+
+def test_governor_and_limits(engine):
+    assert engine.max_torque(engine.high_idle_speed_rad_s, 1.0) == pytest.approx(0.0, abs=6.0)
+    assert engine.max_torque(2550 * RPM, 1.0) < engine.max_torque(2400 * RPM, 1.0)
+    assert engine.closed_throttle_torque(150.0) < 0
+    # CasADi's interpolant is 0 outside its grid; our tables clamp: below idle the fuel is the idle value
+    assert engine.fuel_rate(60.0, 50.0) == pytest.approx(engine.fuel_rate(engine.data.speed_rad_s[0], 50.0))
+    assert engine.fuel_rate(100.0, -40.0) == pytest.approx(engine.fuel_rate(100.0, 0.0))
+
+
+def test_symbolic_equals_numeric_and_is_smooth(engine):
+    w, T = ca.SX.sym("w"), ca.SX.sym("T")
+    m = engine.fuel_rate(w, T, 0.94)
+    f = ca.Function("f", [w, T], [m, ca.hessian(m, ca.vertcat(w, T))[0]])
+    val, hess = f(170.0, 600.0)
+    assert float(val) == pytest.approx(engine.fuel_rate(170.0, 600.0, 0.94), rel=1e-12)
+    assert np.all(np.isfinite(np.array(hess)))
+    # C2 across a grid line: the second derivative in torque is continuous there
+    t_grid = 0.94 * engine.scale(1.0) * 401.0
+    h = [float(f(170.0, t_grid + e)[1][1, 1]) for e in (-1e-4, 1e-4)]
+    assert h[0] == pytest.approx(h[1], rel=1e-3, abs=1e-9)
+
+
+def test_fuel_rises_with_torque(engine):
+    """Across the map, 100 N m more torque always costs fuel. (The ADVISOR table has a diagonal band where fuel
+    steps down by ~0.3 g/s between neighbouring cells; the smooth map follows the data, see docs/models.md.)"""
+    k = engine.scale(1.0)
+    w = np.linspace(engine.idle_speed_rad_s, engine.high_idle_speed_rad_s, 60)
+    T = np.linspace(0.0, 1300.0, 131)
+    W, TT = np.meshgrid(w, T, indexing="ij")
+    ok = TT + 100.0 <= engine.max_torque(W, 1.0)
+    dm = engine.fuel_rate(W, TT + 100.0) - engine.fuel_rate(W, TT)
+    assert ok.sum() > 3000
+    assert np.all(dm[ok] > 0)
+    # above the band (high speed) it rises strictly with every step
+    m = engine.fuel_rate(220.0, np.linspace(10, 700 * k / k, 70))
+    assert np.all(np.diff(m) > 0)
