@@ -234,6 +234,8 @@ def load_problem(path: str | Path) -> Problem:
     base = path.resolve().parent
     vpath, vehicle = load_vehicle(p["vehicle"], base, p["vehicle_overrides"], src)
     design = dict(vehicle["design"])
+    if p["powertrain"] == "conventional":
+        design["engine_scale"] = 1.0  # the stock engine; the vehicle file's design block is the hybrid's
     design.update({k: v for k, v in p["design"].items() if v is not None})
     if p["powertrain"] == "conventional":
         extra = [k for k, v in p["design"].items() if v is not None and k != "engine_scale"]

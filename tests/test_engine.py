@@ -21,16 +21,26 @@ def test_smooth_map_within_1_percent_of_table_at_grid_points(engine):
     smooth = engine.fuel_rate(W, T * k, 1.0)
     table = d.fuel_g_s * k
     rel = np.abs(smooth / table - 1)[inside]
-    assert inside.sum() > 3500
+    assert inside.sum() > 3000
     assert rel.max() <= 0.01
     assert np.sqrt(np.mean(rel**2)) <= 0.002
 
 
-def test_cleaned_table_is_monotone_at_low_load(engine):
+def test_low_load_willans_fill(engine):
+    """Below 25 % load: fuel linear in torque, continuous with the data, BSFC falling with load (physics of a
+    diesel at part load), positive friction fuel that rises with speed."""
     F = engine.cleaned_table()
-    low = engine.data.torque_nm <= engine.FILL_TORQUE_NM
+    T = engine.data.torque_nm
+    low = T <= engine.FILL_TORQUE_NM
+    assert np.all(F[:, ~low] == engine.data.fuel_g_s[:, ~low])
     assert np.all(np.diff(F[:, low], axis=1) > 0)
-    assert np.all(engine.data.fuel_g_s[:, low][:, [0, -1]] == F[:, low][:, [0, -1]])
+    d2 = np.diff(F[:, low], 2, axis=1)
+    assert np.abs(d2).max() < 1e-9  # straight line
+    w = engine.data.speed_rad_s[:, None]
+    bsfc = F[:, low][:, 1:] * 3600 / (w * T[low][1:] / 1e3)
+    assert np.all(np.diff(bsfc, axis=1) < 0)
+    friction = F[:, 0] - (F[:, 1] - F[:, 0]) / (T[1] - T[0]) * T[0]
+    assert np.all(friction > 0.3) and friction[-1] > friction[0]
 
 
 def test_min_bsfc_matches_data_readme(engine):

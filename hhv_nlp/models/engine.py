@@ -7,8 +7,9 @@ The paper's engine is the 246 kW rating of the same block, obtained here by line
     T_max,s(w) = k T_max(w),    mdot_s(w, T) = k mdot(w, T / k),    k = base_scale * s.
 
 The table is turned into a C2 surface in three steps (documented in docs/models.md):
-1. values above the full-load curve are ADVISOR fill-ins (they even fall with torque); they are replaced by a
-   linear extrapolation in torque of the last valid points so the spline does not ring at the boundary;
+1. ADVISOR fill-ins are replaced: below ~25 % load by a Willans line (see :meth:`Engine.cleaned_table`), and
+   at and above the full-load curve (where fuel even falls with torque) by a linear extrapolation in torque
+   of the last valid points, so the spline does not ring at the boundary;
 2. the grid is extended to the governor's high idle by linear extrapolation in speed;
 3. a least-squares smoothing bicubic spline (scipy) is resampled on the grid and carried by CasADi's
    ``interpolant(..., 'bspline')``, which evaluates on SX/MX (NLPs) and on numpy arrays (simulation, DP).
@@ -77,38 +78,48 @@ class Engine:
 
     # ------------------------------------------------------------------ table preparation
     BOUNDARY_MARGIN_NM = 25.0  # cells closer than this to the full-load curve are ADVISOR boundary fill-ins
-    FILL_TORQUE_NM = 101.0  # below this torque the ADVISOR file holds a straight-line fill from the 1 N m value
+    FILL_TORQUE_NM = 201.0  # below this torque the ADVISOR table is extrapolation (BSFC falls towards 10 % load)
+    WILLANS_FIT_NM = (201.0, 401.0)  # cells used to fit the Willans slope at each speed
 
     def cleaned_table(self) -> np.ndarray:
-        """The raw table with its low-load fill-in redrawn monotone (unscaled, same grid as the file).
+        """The raw table with its low-load region redrawn as a Willans line (unscaled, same grid as the file).
 
-        In the ADVISOR file the columns between 1 and 101 N m are a linear fill whose slope overshoots the
-        101 N m value in most rows, so fuel would fall with torque there; they are replaced by the straight
-        line between the 1 N m and 101 N m values of each row.
+        The ADVISOR map comes from the ESC 13-mode test, whose load points are 25/50/75/100 % and idle; below
+        about 20 % load the file holds extrapolated values whose BSFC *falls* towards 10 % load (215 g/kWh at
+        120 N m and 1300 rpm), which an optimiser would exploit. Below ``FILL_TORQUE_NM`` each row becomes
+        the straight line (Willans line) through its measured value at ``FILL_TORQUE_NM`` with the fuel slope
+        dm/dT fitted on ``WILLANS_FIT_NM`` and smoothed over speed by a quadratic; the zero-torque intercept
+        is the friction fuel (0.6 - 1.5 g/s from idle to rated speed).
         """
         d = self.data
         F = d.fuel_g_s.copy()
-        T = d.torque_nm
-        j_fill = int(np.nonzero(T == self.FILL_TORQUE_NM)[0][0])
-        frac = (T[1:j_fill] - T[0]) / (T[j_fill] - T[0])
-        F[:, 1:j_fill] = F[:, :1] + np.outer(F[:, j_fill] - F[:, 0], frac)
+        T, w = d.torque_nm, d.speed_rad_s
+        fit = (T >= self.WILLANS_FIT_NM[0]) & (T <= self.WILLANS_FIT_NM[1])
+        A = np.column_stack([np.ones(fit.sum()), T[fit]])
+        slope = np.linalg.lstsq(A, F[:, fit].T, rcond=None)[0][1]
+        slope = np.polyval(np.polyfit(w, slope, 2), w)
+        j = int(np.nonzero(T == self.FILL_TORQUE_NM)[0][0])
+        F[:, :j] = F[:, j:j + 1] - np.outer(slope, T[j] - T[:j])
+        if np.any(F[:, 0] <= 0):
+            raise ValueError("engine map: the Willans fill gives a non-positive friction fuel")
         return F
 
     def trusted_cells(self) -> np.ndarray:
-        """Boolean mask (n_w, n_T) of raw-table cells that are measurements, not fill-ins: the 1 N m column and
-        101 N m up to ``BOUNDARY_MARGIN_NM`` below the full-load curve."""
+        """Boolean mask (n_w, n_T) of raw-table cells kept as data (not fill-ins): from ``FILL_TORQUE_NM`` up
+        to ``BOUNDARY_MARGIN_NM`` below the full-load curve."""
         d = self.data
         T = d.torque_nm[None, :]
-        band = (T >= self.FILL_TORQUE_NM) & (T <= d.max_torque_nm[:, None] - self.BOUNDARY_MARGIN_NM)
-        return band | (T == d.torque_nm[0])
+        return (T >= self.FILL_TORQUE_NM) & (T <= d.max_torque_nm[:, None] - self.BOUNDARY_MARGIN_NM)
 
     @cached_property
     def _extended_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cleaned and extended (speed, torque, fuel) grid of the *unscaled* table, before smoothing."""
         d = self.data
-        T = np.concatenate([[0.0], d.torque_nm])  # a zero-torque column, equal to the 1 N m one
-        F = np.concatenate([d.fuel_g_s[:, :1], d.fuel_g_s], axis=1)
-        F[:, 1:] = self.cleaned_table()
+        clean = self.cleaned_table()
+        # a zero-torque column on the Willans line of each row
+        T = np.concatenate([[0.0], d.torque_nm])
+        F0 = clean[:, :1] - (clean[:, 1:2] - clean[:, :1]) / (d.torque_nm[1] - d.torque_nm[0]) * d.torque_nm[0]
+        F = np.concatenate([F0, clean], axis=1)
         for i, tmax in enumerate(d.max_torque_nm):
             valid = np.nonzero(T <= tmax - self.BOUNDARY_MARGIN_NM)[0]
             j1, j0 = valid[-1], valid[-2]

@@ -14,9 +14,9 @@ vehicle:
   rolling_resistance:                 # per duty-cycle segment; 'default' for cycles without segments
     default: 0.0094                   # [C] ADVISOR heavy-vehicle tyre on pavement
     primary: 0.0094                   # [C] paved primary road
-    secondary: 0.012                  # [K] loose, rough surface
-    cross_country: 0.02               # [K] off road (gravel / dirt: 0.02 - 0.03)
-  accessory_power_w: 4520.0           # [K] fan, compressor, alternator, steering pump (a few kW - 15 kW)
+    secondary: 0.01099                # [K] loose, rough surface (calibrated factor 0.9154 on 0.012)
+    cross_country: 0.01831            # [K] off road (same factor on 0.02)
+  accessory_power_w: 3000.0           # [C] fan, compressor, alternator, steering pump (a few kW - 15 kW)
 engine:
   base_scale: 1.196                   # [C] ADVISOR Cat 3126E 205 kW -> the paper's 246 kW rating [A]
   idle_speed_rpm: 700                 # [C] = lowest speed of the map

@@ -1,0 +1,80 @@
+"""Malformed problem files: one clear line on stderr, exit code 2, no traceback, nothing written or destroyed."""
+
+import subprocess
+import sys
+
+import pytest
+
+from hhv_nlp.cli import main
+
+GOOD = "name: p\ntask: simulate\npowertrain: conventional\n"
+
+CASES = {
+    "yaml_syntax": ("name: p\ntask: [simulate\n", ["not valid YAML", "line"]),
+    "not_mapping": ("- a\n- b\n", ["expected a mapping"]),
+    "missing_name": ("task: simulate\n", ["missing required key 'name'"]),
+    "unknown_key": (GOOD + "tsk: x\n", ["unknown key 'tsk'", "did you mean 'task'"]),
+    "bad_task": ("name: p\ntask: simulat\n", ["key 'task'", "did you mean 'simulate'"]),
+    "design_out_of_range": (GOOD + "design:\n  engine_scale: 1.3\n", ["design.engine_scale", "[0.9, 1.1]"]),
+    "design_not_number": (GOOD + "design:\n  engine_scale: big\n", ["design.engine_scale", "expected a number"]),
+    "design_unknown": (GOOD + "design:\n  engine_size: 1.0\n",
+                       ["design.engine_size", "did you mean 'design.engine_scale'"]),
+    "hybrid_var_on_conventional": (GOOD + "design:\n  pm_displacement_l: 0.3\n", ["design.pm_displacement_l",
+                                                                                  "conventional"]),
+    "cycle_missing": (GOOD + "cycle: nowhere.csv\n", ["key 'cycle'", "not found"]),
+    "cycle_bad_column": (GOOD + "cycle: bad.csv\n", ["key 'cycle'", "missing column 'speed_mps'"]),
+    "vehicle_missing": (GOOD + "vehicle: truck.yaml\n", ["key 'vehicle'", "not found"]),
+    "override_unknown": (GOOD + "vehicle_overrides:\n  vehicle.mass: 3\n", ["vehicle_overrides.vehicle.mass",
+                                                                         "no such vehicle parameter"]),
+    "override_range": (GOOD + "vehicle_overrides:\n  vehicle.accessory_power_w: -5\n",
+                       ["vehicle.accessory_power_w", "[0, 50000]"]),
+    "number_as_text": (GOOD + "vehicle_overrides:\n  vehicle.accessory_power_w: 4e3\n", ["write 1.0e+6"]),
+    "bad_fidelity": (GOOD + "model:\n  accumulator: polytropic\n", ["model.accumulator", "isothermal"]),
+    "model_not_mapping": (GOOD + "model: thermal\n", ["key 'model'", "expected a mapping"]),
+    "bad_powertrain": ("name: p\ntask: simulate\npowertrain: electric\n", ["key 'powertrain'"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_malformed_problem(case, tmp_path, capsys):
+    text, fragments = CASES[case]
+    (tmp_path / "bad.csv").write_text("time_s,speed\n0,0\n1,1\n")
+    prob = tmp_path / "p.yaml"
+    prob.write_text(text)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("earlier result")
+    rc = main(["solve", str(prob), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    assert str(prob) in err
+    for frag in fragments:
+        assert frag in err, (frag, err)
+    assert "Traceback" not in err
+    assert (out / "summary.json").read_text() == "earlier result"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv", "out", "p.yaml"]
+
+
+def test_missing_problem_file(tmp_path, capsys):
+    assert main(["solve", str(tmp_path / "none.yaml")]) == 2
+    assert "file not found" in capsys.readouterr().err
+
+
+def test_validate_reports_each_file(tmp_path, capsys):
+    good, bad = tmp_path / "g.yaml", tmp_path / "b.yaml"
+    good.write_text(GOOD)
+    bad.write_text(GOOD + "tsk: 1\n")
+    assert main(["validate", str(good), str(bad)]) == 2
+    cap = capsys.readouterr()
+    assert "g.yaml: ok" in cap.out and "unknown key 'tsk'" in cap.err
+
+
+def test_console_script_exit_code_and_no_traceback(tmp_path):
+    prob = tmp_path / "p.yaml"
+    prob.write_text("name: p\ntask: simulate\ndesign:\n  engine_scale: 2\n")
+    r = subprocess.run([sys.executable, "-m", "hhv_nlp.cli", "solve", str(prob)], capture_output=True, text=True,
+                       cwd=tmp_path)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr and "design.engine_scale" in r.stderr
+    assert not (tmp_path / "results").exists()
