@@ -11,7 +11,7 @@ model in additive, finite form (derivation in docs/models.md). With x = x+ - x- 
 with S = mu n / dp, sigma = n (D/2pi)^(1/3) / sqrt(2 dp / rho) and n = c w. The speed in the dimensionless
 groups is taken in rev/min (c = 60 / 2pi): with the appendix coefficients in SI the laminar leakage alone
 would be 13 % at 200 bar and 200 rad/s, not the "relatively high" efficiency the paper describes; with rev/min
-the map peaks at about 93 % (docs/models.md, Fig. pm_efficiency). ``e`` = 1 when the unit is engaged; a
+the map peaks at about 94 % (docs/models.md, Fig. pm_efficiency). ``e`` = 1 when the unit is engaged; a
 declutched, isolated unit (e = 0, x = 0) has no loss.
 """
 
