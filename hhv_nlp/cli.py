@@ -38,25 +38,40 @@ def _meta(problem) -> dict:
 def run_problem(problem, quiet: bool = False):
     """Dispatch a validated problem to its solver. Returns (Results, figure writer)."""
     from hhv_nlp.models.powertrain import build_truck
-    from hhv_nlp.plots import conventional_figures
-    from hhv_nlp.simulate import simulate_conventional
+    from hhv_nlp.plots import conventional_figures, hybrid_figures
+    from hhv_nlp.simulate import simulate_conventional, simulate_hybrid
 
     truck = build_truck(problem.vehicle, problem.design)
     if problem.task == "simulate" and problem.powertrain == "conventional":
         res = simulate_conventional(truck, problem.cycle, problem.name, quiet=quiet)
         return res, (lambda r, folder: conventional_figures(r, folder, truck.engine, truck.engine_scale))
-    raise ProblemError(f"{problem.source}: key 'powertrain': the {problem.powertrain} powertrain with task "
-                       f"'{problem.task}' is not available in this version (available: conventional simulate)")
+    if problem.task == "simulate":
+        res = simulate_hybrid(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial,
+                              problem.controller, problem.name, quiet=quiet)
+        return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
+    if problem.task in ("acceleration", "gradeability"):
+        from hhv_nlp.ocp.performance import run_performance_task
+
+        return run_performance_task(problem, truck, quiet=quiet)
+    raise ProblemError(f"{problem.source}: key 'task': task '{problem.task}' is not available")
 
 
 def _paragraph(summary: dict) -> str:
     s = summary
+    if "paragraph" in s:
+        return s["paragraph"]
+    extra = ""
+    if "soc_final" in s:
+        extra = (f" SOC {s['soc_initial']:.2f} -> {s['soc_final']:.2f} (range {s['soc_min']:.2f}-{s['soc_max']:.2f}), "
+                 f"peak pressure {s['max_accumulator_pressure_bar']:.0f} bar, regenerated "
+                 f"{s['regenerated_energy_kj'] / 1e3:.1f} MJ; charge-neutral fuel economy "
+                 f"{s['charge_neutral_fuel_economy_mpg']:.2f} mpg.")
     return (f"{s['problem']}: {s['task']} over cycle '{s['cycle']}' ({s['duration_s']:.0f} s, "
             f"{s['distance_km']:.2f} km): fuel {s['fuel_kg']:.3f} kg ({s['fuel_l']:.2f} L), fuel economy "
             f"{s['fuel_economy_mpg']:.2f} mpg ({s['fuel_l_per_100km']:.1f} L/100 km), engine mean BSFC "
             f"{s['mean_bsfc_g_kwh']:.0f} g/kWh, braking energy {s['braking_energy_kj'] / 1e3:.1f} MJ, "
             f"{s['shifts']} shifts, {s['trace_miss_intervals']} intervals where the trace could not be followed; "
-            f"solved in {s['solver']['solve_seconds']:.2f} s.")
+            f"solved in {s['solver']['solve_seconds']:.2f} s." + extra)
 
 
 def cmd_solve(args) -> int:

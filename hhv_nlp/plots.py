@@ -82,3 +82,40 @@ def conventional_figures(results, folder: Path, engine: Engine, s: float) -> lis
     figure_speed_gear(ts, folder / "speed_gear.png", f"{results.problem_name}: speed and gear")
     figure_engine_points(ts, engine, s, folder / "engine_bsfc.png")
     return ["speed_gear.png", "engine_bsfc.png"]
+
+
+def figure_power_split(ts, path: Path, title: str = "", window_s: tuple[float, float] | None = None) -> None:
+    """Power flows (paper Fig. 13): engine, PM (shaft; + motoring), friction brakes; SOC and pressure."""
+    t = ts["time_s"].to_numpy()
+    m = np.ones(len(t), bool) if window_s is None else (t >= window_s[0]) & (t <= window_s[1])
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
+    a1.plot(t[m], ts["speed_mps"][m] / MPH, lw=0.9)
+    a1.set_ylabel("speed [mph]")
+    a1.set_title(title)
+    p_e = ts["engine_speed_rad_s"] * ts["engine_torque_nm"] / 1e3
+    p_pm = ts["pm_speed_rad_s"] * ts["pm_torque_nm"] / 1e3
+    a2.plot(t[m], p_e[m], lw=0.8, label="engine")
+    a2.plot(t[m], p_pm[m], lw=0.8, label="pump/motor (+ motoring)")
+    a2.plot(t[m], -ts["friction_brake_power_w"][m] / 1e3, lw=0.8, label="friction brakes")
+    a2.axhline(0, color="k", lw=0.5)
+    a2.set_ylabel("power [kW]")
+    a2.legend(fontsize=8, ncol=3)
+    a3.plot(t[m], ts["soc"][m], lw=0.9, color="C2")
+    a3.set_ylabel("SOC [-]")
+    a3.set_ylim(-0.05, 1.05)
+    ax = a3.twinx()
+    ax.plot(t[m], ts["accumulator_pressure_pa"][m] / 1e5, lw=0.6, color="C3")
+    ax.set_ylabel("accumulator pressure [bar]", color="C3")
+    a3.set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def hybrid_figures(results, folder: Path, engine: Engine, s: float) -> list[str]:
+    ts = results.timeseries
+    figs = conventional_figures(results, folder, engine, s)
+    figure_power_split(ts, folder / "power_split.png", f"{results.problem_name}: power split over the cycle")
+    figure_power_split(ts, folder / "power_split_first_300s.png", f"{results.problem_name}: first 300 s",
+                       (0.0, 300.0))
+    return figs + ["power_split.png", "power_split_first_300s.png"]

@@ -97,8 +97,8 @@ VEHICLE_SPEC: dict[str, Any] = {
     "design": DESIGN_SPEC,
 }
 
-TASKS = ("simulate",)
-CONTROLLERS = ("stock",)
+TASKS = ("simulate", "acceleration", "gradeability")
+CONTROLLERS = ("stock", "baseline_rules")
 
 PROBLEM_SPEC: dict[str, Any] = {
     "name": Field("str"),
@@ -113,7 +113,11 @@ PROBLEM_SPEC: dict[str, Any] = {
         "accumulator": Field("str", "thermal", choices=FIDELITIES),
         "reservoir": Field("str", None, choices=("constant", "gas")),
     },
-    "controller": Field("str", "stock", choices=CONTROLLERS),
+    "controller": Field("str", None, choices=CONTROLLERS),
+    "soc": {
+        "initial": Field("number", 0.0, lo=0.0, hi=1.0),
+        "final": Field("number", None, lo=0.0, hi=1.0),
+    },
     "solver": Field("mapping", {}),
     "output": Field("path", None),
 }
@@ -136,6 +140,8 @@ class Problem:
     controller: str
     solver: dict
     output: Path
+    soc_initial: float = 0.0
+    soc_final: float | None = None
     description: str = ""
     file_hash: str = ""
     raw: dict = field(default_factory=dict)
@@ -254,11 +260,17 @@ def load_problem(path: str | Path) -> Problem:
         out = out if out.is_absolute() else base / out
     else:
         out = Path("results") / p["name"]
-    if p["controller"] not in CONTROLLERS:
-        raise ProblemError(f"{src}: key 'controller': {p['controller']!r} is not available")
+    controller = p["controller"] or ("stock" if p["powertrain"] == "conventional" else "baseline_rules")
+    if p["powertrain"] == "conventional" and controller != "stock":
+        raise ProblemError(f"{src}: key 'controller': a conventional powertrain uses the stock shift schedule "
+                           f"(controller: stock), got {controller!r}")
+    if p["powertrain"] == "hybrid" and p["task"] == "simulate" and controller == "stock":
+        raise ProblemError(f"{src}: key 'controller': a hybrid simulation needs a power-management controller "
+                           "(baseline_rules)")
     return Problem(name=p["name"], task=p["task"], source=path, vehicle_name=vpath, vehicle=vehicle,
                    powertrain=p["powertrain"], design=design, cycle_spec=p["cycle"], cycle=cycle,
-                   accumulator_fidelity=p["model"]["accumulator"], controller=p["controller"], solver=p["solver"],
+                   accumulator_fidelity=p["model"]["accumulator"], controller=controller, solver=p["solver"],
+                   soc_initial=p["soc"]["initial"], soc_final=p["soc"]["final"],
                    output=out, description=p["description"], file_hash=hashlib.sha256(text.encode()).hexdigest(),
                    raw=data)
 

@@ -9,6 +9,7 @@ shift logic, which has memory, runs as a loop over time.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -43,43 +44,72 @@ def gear_feasibility(truck: Truck, w_e, T_e, T_max, w_in):
     return speed_ok & (T_e <= T_max)
 
 
-def simulate_conventional(truck: Truck, cycle: Cycle, problem_name: str = "", quiet: bool = True) -> Results:
-    """Conventional truck with the stock shift schedule; returns the schema of DESIGN §5."""
-    t0 = time.perf_counter()
+@dataclass
+class EnginePart:
+    """Engine side of a run: gear, operating point and fuel per interval."""
+
+    gears: np.ndarray
+    w_e: np.ndarray
+    T_e: np.ndarray
+    fuel_rate: np.ndarray
+    miss: np.ndarray
+    deficit: np.ndarray
+    moving: np.ndarray
+
+
+def engine_part(truck: Truck, cycle: Cycle, T_prop_engine: np.ndarray) -> EnginePart:
+    """Gears by the stock schedule and the engine operating point for the propshaft torque the engine must
+    deliver (negative values: the engine delivers nothing, brakes or the PM absorb the rest)."""
     N = cycle.n_intervals
-    F = truck.wheel_force(cycle)
-    T_prop = truck.driveline.propshaft_torque_demand(F)
-    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, cycle, T_prop)
+    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, cycle, T_prop_engine)
     feasible = gear_feasibility(truck, w_e, T_e, T_max, w_in)
     moving = cycle.v_mean > 1e-3
     pedal = np.where(T_max > 0, np.maximum(T_e, 0.0) / np.maximum(T_max, 1e-6), 2.0)
     gears = select_gears(truck, moving, w_in, pedal, feasible)
     idx = gears - 1, np.arange(N)
     we, Te, Tm = w_e[idx], T_e[idx], T_max[idx]
-    miss = Te > Tm + 1e-9
+    miss = (Te > Tm + 1e-9) & moving
+    deficit = np.where(miss, Te - Tm, 0.0)
     Te = np.minimum(Te, Tm)
     fuel_rate = truck.engine.fuel_rate(we, Te, truck.engine_scale)
     if truck.engine.fuel_cut_overrun:
-        fuel_rate = np.where((T_prop < 0) & (we > truck.engine.idle_speed_rad_s + 1.0), 0.0, fuel_rate)
-    brake_power = np.maximum(-F * cycle.v_mean, 0.0)
+        fuel_rate = np.where((T_prop_engine < 0) & (we > truck.engine.idle_speed_rad_s + 1.0), 0.0, fuel_rate)
+    return EnginePart(np.where(moving, gears, 0), we, Te, fuel_rate, miss, deficit, moving)
+
+
+def engine_summary(truck: Truck, cycle: Cycle, e: EnginePart, F: np.ndarray) -> dict:
     dt = cycle.dt
-    fuel_kg = float(np.sum(fuel_rate * dt)) / 1e3
-    ts = timeseries_frame(cycle, gears=np.where(moving, gears, 0), w_e=we, T_e=Te, fuel_rate=fuel_rate,
-                          brake_power=brake_power)
-    elapsed = time.perf_counter() - t0
+    fuel_kg = float(np.sum(e.fuel_rate * dt)) / 1e3
     wheel_energy = F * cycle.v_mean * dt
-    summary = base_summary(truck, cycle, fuel_kg)
+    e_engine = float(np.sum(e.w_e * e.T_e * dt))
+    out = base_summary(truck, cycle, fuel_kg)
+    out.update({
+        "braking_energy_kj": float(np.sum(np.maximum(-wheel_energy, 0.0))) / 1e3,
+        "traction_energy_kj": float(np.sum(np.maximum(wheel_energy, 0.0))) / 1e3,
+        "engine_energy_kj": e_engine / 1e3,
+        "mean_bsfc_g_kwh": float(fuel_kg * 1e3 / (e_engine / 3.6e6)) if e_engine > 0 else float("inf"),
+        "trace_miss_intervals": int(np.sum(e.miss)),
+        "max_torque_deficit_nm": float(np.max(e.deficit)) if len(e.deficit) else 0.0,
+        "shifts": int(np.sum(np.diff(e.gears[e.moving]) != 0)),
+    })
+    return out
+
+
+def simulate_conventional(truck: Truck, cycle: Cycle, problem_name: str = "", quiet: bool = True) -> Results:
+    """Conventional truck with the stock shift schedule; returns the schema of DESIGN §5."""
+    t0 = time.perf_counter()
+    F = truck.wheel_force(cycle)
+    T_prop = truck.driveline.propshaft_torque_demand(F)
+    e = engine_part(truck, cycle, T_prop)
+    brake_power = np.maximum(-F * cycle.v_mean, 0.0)
+    ts = timeseries_frame(cycle, gears=e.gears, w_e=e.w_e, T_e=e.T_e, fuel_rate=e.fuel_rate,
+                          brake_power=brake_power)
+    summary = engine_summary(truck, cycle, e, F)
     summary.update({
-        "braking_energy_kj": float(np.sum(brake_power * dt)) / 1e3,
+        "friction_brake_energy_kj": float(np.sum(brake_power * cycle.dt)) / 1e3,
         "regenerated_energy_kj": 0.0,
-        "traction_energy_kj": float(np.sum(np.maximum(wheel_energy, 0))) / 1e3,
-        "engine_energy_kj": float(np.sum(we * Te * dt)) / 1e3,
-        "mean_bsfc_g_kwh": float(fuel_kg * 1e3 / (np.sum(we * Te * dt) / 3.6e6)),
-        "trace_miss_intervals": int(np.sum(miss & moving)),
-        "max_torque_deficit_nm": float(np.max(np.where(miss, T_e[idx] - Tm, 0.0))),
-        "shifts": int(np.sum(np.diff(gears[moving]) != 0)),
         "solver": {"name": "backward simulation", "status": "ok", "iterations": 0, "build_seconds": 0.0,
-                   "solve_seconds": elapsed},
+                   "solve_seconds": time.perf_counter() - t0},
     })
     return Results(task="simulate", problem_name=problem_name, summary=summary, timeseries=ts)
 
@@ -117,3 +147,211 @@ def timeseries_frame(cycle: Cycle, *, gears, w_e, T_e, fuel_rate, brake_power, *
     }
     cols.update(hybrid)
     return pd.DataFrame({c: cols[c] for c in TIMESERIES_COLUMNS if c in cols})
+
+
+def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_initial: float = 0.0,
+                    controller: str = "baseline_rules", problem_name: str = "", quiet: bool = True,
+                    T_initial_k: float | None = None) -> Results:
+    """Hybrid truck with a rule-based controller over the cycle (backward-facing, accumulator forward in time).
+
+    Pass 1 (loop over time): the rules ask for a PM torque, the displacement that gives it is found at the
+    interval's starting pressure, the accumulator is integrated over the interval with that displacement held
+    (RK4), and the displacement is reduced by bisection where SOC would leave [0, 1] or the pressure would pass
+    its limit. The PM torque delivered is taken at the interval's mean pressure difference (torque is linear in
+    it). Pass 2 (vectorised): the engine meets what is left, with the stock shift schedule.
+    """
+    from hhv_nlp.control.rules import PMLimits, baseline_rules
+    from hhv_nlp.hybrid_step import (
+        HydraulicState,
+        delta_p,
+        displacement_for_torque,
+        integrate,
+        pm_limits,
+        prop_to_shaft,
+        shaft_to_prop,
+    )
+    from hhv_nlp.models import accumulator as acc
+    from hhv_nlp.models import pump_motor as pm
+
+    if controller != "baseline_rules":
+        raise ValueError(f"unknown controller {controller!r}")
+    t0 = time.perf_counter()
+    N = cycle.n_intervals
+    dl = truck.driveline
+    ad = truck.accumulator
+    F = truck.wheel_force(cycle)
+    T_req = dl.propshaft_torque_demand(F)
+    w_prop = dl.propshaft_speed(cycle.v_mean)
+    ratio, pm_gear, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, w_prop, truck.pm_gear_ratio)
+    T_amb = truck.thermal.ambient_temperature_k
+    s = HydraulicState(float(acc.specific_volume_from_soc(ad, soc_initial)),
+                       float(T_initial_k if T_initial_k is not None else T_amb))
+    v_full, v_empty = acc.soc_bounds_volume(ad)
+    cols = {k: np.zeros(N) for k in ("pm_torque_nm", "pm_displacement_fraction", "accumulator_pressure_pa",
+                                     "reservoir_pressure_pa", "gas_temperature_k", "gas_specific_volume_m3_kg",
+                                     "soc", "pm_prop_torque", "hyd_energy_in")}
+    moving = cycle.v_mean > 1e-3
+    report_every = max(N // 10, 1)
+    for k in range(N):
+        p_a, p_r, dp = delta_p(truck, s)
+        soc = float(acc.soc_from_specific_volume(ad, s.v))
+        cols["accumulator_pressure_pa"][k] = p_a
+        cols["reservoir_pressure_pa"][k] = p_r
+        cols["gas_temperature_k"][k] = s.T
+        cols["gas_specific_volume_m3_kg"][k] = s.v
+        cols["soc"][k] = soc
+        xp = xm = 0.0
+        nxt = s
+        if moving[k] and ratio[k] > 0:
+            lim = PMLimits(*pm_limits(truck, w_pm[k], ratio[k], dp))
+            request = baseline_rules(T_req[k], soc, p_a, truck.max_pressure_pa, lim)
+            if request != 0.0:
+                xp, xm = displacement_for_torque(truck, prop_to_shaft(truck, request, ratio[k]), w_pm[k], dp)
+                nxt = integrate(truck, fidelity, s, xp, xm, w_pm[k], cycle.dt[k])
+                if not _within_limits(truck, nxt, v_full, v_empty):
+                    xp, xm, nxt = _limit_displacement(truck, fidelity, s, nxt, xp, xm, w_pm[k], cycle.dt[k],
+                                                      v_full, v_empty)
+        if xp + xm > 0:
+            dp_mean = 0.5 * (dp + delta_p(truck, nxt)[2])
+            T_sh = float(pm.shaft_torque(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm[k], dp_mean))
+            cols["pm_torque_nm"][k] = T_sh
+            cols["pm_displacement_fraction"][k] = xp - xm
+            cols["pm_prop_torque"][k] = shaft_to_prop(truck, T_sh, ratio[k])
+            # hydraulic energy into the gas: pressure times fluid volume pumped in (negative when motoring)
+            cols["hyd_energy_in"][k] = -dp_mean * (nxt.v - s.v) * ad.gas_mass_kg
+        else:
+            nxt = integrate(truck, fidelity, s, 0.0, 0.0, 0.0, cycle.dt[k]) if fidelity == "thermal" else s
+        s = nxt
+        if not quiet and (k + 1) % report_every == 0:
+            print(f"  simulate: {k + 1}/{N} intervals, SOC {float(acc.soc_from_specific_volume(ad, s.v)):.3f}")
+    T_eng = T_req - cols["pm_prop_torque"]
+    e = engine_part(truck, cycle, T_eng)
+    # friction brakes at the wheels take whatever braking the PM did not absorb
+    T_w_req = F * dl.wheel_radius_m
+    from hhv_nlp.models.driveline import transmit
+
+    T_w_pm = transmit(cols["pm_prop_torque"], dl.final_drive_ratio, dl.final_drive_efficiency)
+    w_w = cycle.v_mean / dl.wheel_radius_m
+    brake_power = np.maximum(-(T_w_req - np.minimum(T_w_pm, 0.0)) * w_w, 0.0) * (T_w_req < 0)
+    pm_power = cols["pm_torque_nm"] * w_pm
+    soc_final = float(acc.soc_from_specific_volume(ad, s.v))
+    ts = timeseries_frame(cycle, gears=e.gears, w_e=e.w_e, T_e=e.T_e, fuel_rate=e.fuel_rate, brake_power=brake_power,
+                          pm_speed_rad_s=np.where(cols["pm_displacement_fraction"] != 0, w_pm, 0.0),
+                          pm_torque_nm=cols["pm_torque_nm"],
+                          pm_displacement_fraction=cols["pm_displacement_fraction"], pm_gear=pm_gear,
+                          accumulator_pressure_pa=cols["accumulator_pressure_pa"],
+                          reservoir_pressure_pa=cols["reservoir_pressure_pa"],
+                          gas_temperature_k=cols["gas_temperature_k"],
+                          gas_specific_volume_m3_kg=cols["gas_specific_volume_m3_kg"], soc=cols["soc"])
+    summary = engine_summary(truck, cycle, e, F)
+    dt = cycle.dt
+    regen = float(np.sum(np.maximum(cols["hyd_energy_in"], 0.0))) / 1e3
+    E0 = float(acc.stored_exergy(ad, truck.thermal, float(acc.specific_volume_from_soc(ad, soc_initial)),
+                                 T_initial_k if T_initial_k is not None else T_amb))
+    E1 = float(acc.stored_exergy(ad, truck.thermal, s.v, s.T))
+    corr = charge_neutral_correction(summary, E0 - E1, regen, float(np.sum(np.maximum(-pm_power, 0) * dt)) / 1e3)
+    p_all = np.append(cols["accumulator_pressure_pa"], delta_p(truck, s)[0])
+    summary.update({
+        "design": _design_dict(truck),
+        "accumulator_fidelity": fidelity,
+        "controller": controller,
+        "soc_initial": soc_initial,
+        "soc_final": soc_final,
+        "soc_min": float(min(cols["soc"].min(), soc_final)),
+        "soc_max": float(max(cols["soc"].max(), soc_final)),
+        "max_accumulator_pressure_bar": float(p_all.max()) / 1e5,
+        "precharge_pressure_bar": float(acc.precharge_pressure(ad, truck.thermal)) / 1e5,
+        "friction_brake_energy_kj": float(np.sum(brake_power * dt)) / 1e3,
+        "regenerated_energy_kj": regen,
+        "pm_motoring_energy_kj": float(np.sum(np.maximum(pm_power, 0) * dt)) / 1e3,
+        "pm_pumping_energy_kj": float(np.sum(np.maximum(-pm_power, 0) * dt)) / 1e3,
+        "final_gas_temperature_k": s.T,
+        **corr,
+        "solver": {"name": "backward simulation, baseline rules", "status": "ok", "iterations": 0,
+                   "build_seconds": 0.0, "solve_seconds": time.perf_counter() - t0},
+    })
+    return Results(task="simulate", problem_name=problem_name, summary=summary, timeseries=ts)
+
+
+def _limit_displacement(truck: Truck, fidelity: str, s0, s1, xp: float, xm: float, w: float, dt: float,
+                        v_full: float, v_empty: float):
+    """Largest fraction of the displacement that keeps the accumulator within SOC [0, 1] and the pressure limit.
+
+    Regula falsi (Illinois) on the end-of-interval gas volume against the bound it crossed, then a final
+    bisection guard for the pressure limit. Returns (x_plus, x_minus, end state).
+    """
+    from hhv_nlp.hybrid_step import integrate
+
+    def end(frac):
+        return integrate(truck, fidelity, s0, xp * frac, xm * frac, w, dt)
+
+    v_lim = v_empty if s1.v > s0.v else v_full
+    a, fa = 1e-6, end(1e-6).v - v_lim
+    b, fb = 1.0, s1.v - v_lim
+    best_frac, best = 0.0, None
+    if fa * fb < 0:
+        side = 0
+        for _ in range(30):
+            c = b - fb * (b - a) / (fb - fa)
+            sc = end(c)
+            fc = sc.v - v_lim
+            if _within_limits(truck, sc, v_full, v_empty) and c > best_frac:
+                best_frac, best = c, sc
+            if abs(fc) < 1e-12 * v_lim:
+                break
+            if fc * fb > 0:
+                b, fb = c, fc
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+            else:
+                a, fa = c, fc
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+    if best is None or best_frac < 1e-3:  # pressure-limited or no bracket: plain bisection
+        lo, hi = 0.0, 1.0
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            trial = end(mid)
+            if _within_limits(truck, trial, v_full, v_empty):
+                lo, best_frac, best = mid, mid, trial
+            else:
+                hi = mid
+    if best is None:
+        return 0.0, 0.0, integrate(truck, fidelity, s0, 0.0, 0.0, 0.0, dt) if fidelity == "thermal" else s0
+    return xp * best_frac, xm * best_frac, best
+
+
+def _within_limits(truck: Truck, s, v_full: float, v_empty: float) -> bool:
+    from hhv_nlp.models import gas
+
+    return v_full <= s.v <= v_empty and float(gas.pressure(s.T, s.v)) <= truck.max_pressure_pa
+
+
+def _design_dict(truck: Truck) -> dict:
+    a = truck.accumulator
+    return {"engine_scale": truck.engine_scale, "pm_gear_ratio": truck.pm_gear_ratio,
+            "pm_displacement_l": truck.pm_displacement_m3 * 1e3, "acc_gas_volume_min_l": a.gas_volume_min_m3 * 1e3,
+            "acc_gas_mass_kg": a.gas_mass_kg, "acc_fluid_volume_l": a.fluid_volume_m3 * 1e3}
+
+
+def charge_neutral_correction(summary: dict, stored_drop_j: float, regen_kj: float, pumping_kj: float) -> dict:
+    """Fuel economy corrected to a charge-neutral run.
+
+    If the accumulator ends with less (more) stored work than it started with, the engine would have had to put
+    it back (could have saved it). The drop of stored exergy ``stored_drop_j`` (gas and foam, relative to
+    ambient) is charged at the run's own cost of charging: the engine's mean BSFC divided by the mean pumping
+    efficiency observed in the run (hydraulic energy into the gas / mechanical energy absorbed by the PM;
+    0.85 when the run never pumped). The raw figures stay in the summary beside the corrected ones.
+    """
+    bsfc = summary["mean_bsfc_g_kwh"]
+    eta = regen_kj / pumping_kj if pumping_kj > 1.0 else 0.85
+    eta = min(max(eta, 0.3), 1.0)
+    extra_g = stored_drop_j / 3.6e6 * bsfc / eta
+    fuel_kg = summary["fuel_kg"] + extra_g / 1e3
+    dist = summary["distance_km"] * 1e3
+    mpg = summary["fuel_economy_mpg"] * summary["fuel_kg"] / fuel_kg if fuel_kg > 0 else float("inf")
+    del dist
+    return {"stored_exergy_change_kj": -stored_drop_j / 1e3, "charge_neutral_fuel_kg": fuel_kg,
+            "charge_neutral_fuel_economy_mpg": mpg, "charge_correction_pumping_efficiency": eta}

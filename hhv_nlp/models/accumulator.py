@@ -115,6 +115,21 @@ def stored_energy(d: AccumulatorDesign, th: AccumulatorThermal, v, T):
             + th.foam_mass_kg * th.foam_cp_j_kgk * (T - T0))
 
 
+def stored_exergy(d: AccumulatorDesign, th: AccumulatorThermal, v, T):
+    """Work [J] the gas and foam could give up in a reversible return to the precharge state at ambient
+    temperature: X = (U - U0) - T_amb (S - S0), gas and foam together.
+
+    It is the measure of stored energy for every fidelity: the Helmholtz energy change when isothermal (a
+    compressed real gas at constant temperature has *lower* internal energy, yet stores work) and the
+    internal-energy change when adiabatic (entropy constant). Wall heat lost in the ``thermal`` model lowers it.
+    """
+    v0 = specific_volume_from_soc(d, 0.0)
+    T0 = th.ambient_temperature_k
+    dU = stored_energy(d, th, v, T)
+    dS = system_entropy(d, th, v, T) - system_entropy(d, th, v0, T0)
+    return dU - T0 * dS
+
+
 @dataclass(frozen=True)
 class Reservoir:
     """Low-pressure reservoir. ``constant``: fixed pressure. ``gas``: isothermal BWR nitrogen whose gas volume

@@ -1,0 +1,100 @@
+"""One interval of the hybrid hydraulics, numeric (simulation): PM displacement for a torque request and the
+accumulator integrated over the interval with that displacement held.
+
+The PM sits at the transfer case behind its two-speed box (ratio g, 1 or declutched). Its torque reaches the
+propshaft through the box efficiency, direction aware. The accumulator equations are those of
+``models/accumulator.py``; the fidelity chooses which states move (``isothermal``: T fixed; ``adiabatic``:
+eq. (1) without wall heat, which keeps T on the isentrope; ``thermal``: eq. (1) with wall heat).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from hhv_nlp.models import accumulator as acc
+from hhv_nlp.models import gas
+from hhv_nlp.models import pump_motor as pm
+from hhv_nlp.models.powertrain import Truck
+
+
+@dataclass
+class HydraulicState:
+    v: float  # gas specific volume [m^3/kg]
+    T: float  # gas/foam temperature [K]
+
+
+def delta_p(truck: Truck, s: HydraulicState) -> tuple[float, float, float]:
+    """(accumulator pressure, reservoir pressure, pressure difference) [Pa]."""
+    p_a = float(gas.pressure(s.T, s.v))
+    soc = float(acc.soc_from_specific_volume(truck.accumulator, s.v))
+    p_r = float(truck.reservoir.pressure(truck.accumulator, soc))
+    return p_a, p_r, max(p_a - p_r, 1e5)
+
+
+def shaft_to_prop(truck: Truck, T_shaft: float, ratio: float) -> float:
+    eta = truck.pm.box_efficiency
+    return T_shaft * ratio * eta if T_shaft >= 0 else T_shaft * ratio / eta
+
+
+def prop_to_shaft(truck: Truck, T_prop: float, ratio: float) -> float:
+    eta = truck.pm.box_efficiency
+    return T_prop / (ratio * eta) if T_prop >= 0 else T_prop * eta / ratio
+
+
+def displacement_for_torque(truck: Truck, T_shaft: float, w: float, dp: float) -> tuple[float, float]:
+    """(x_plus, x_minus) in [0, 1] that give shaft torque ``T_shaft`` at (w, dp); saturates at full stroke.
+
+    The torque is a monotone cubic in x on [0, 1]; Newton from the loss-free guess converges in a few steps.
+    """
+    D = truck.pm_displacement_m3
+    plus = T_shaft > 0
+    x = min(abs(T_shaft) / (D / (2 * 3.141592653589793) * dp), 1.0)
+    for _ in range(30):
+        xp, xm = (x, 0.0) if plus else (0.0, x)
+        f = float(pm.shaft_torque(truck.pm, D, xp, xm, w, dp)) - T_shaft
+        h = 1e-6
+        xp2, xm2 = (x + h, 0.0) if plus else (0.0, x + h)
+        df = (float(pm.shaft_torque(truck.pm, D, xp2, xm2, w, dp)) - T_shaft - f) / h
+        step = f / df
+        x_new = min(max(x - step, 0.0), 1.0)
+        if abs(x_new - x) < 1e-12:
+            x = x_new
+            break
+        x = x_new
+    return (x, 0.0) if plus else (0.0, x)
+
+
+def _rates(truck: Truck, fidelity: str, s: HydraulicState, xp: float, xm: float, w: float) -> tuple[float, float]:
+    _, _, dp = delta_p(truck, s)
+    engaged = 1.0 if (xp + xm) > 0 else 0.0
+    q = float(pm.flow_out(truck.pm, truck.pm_displacement_m3, xp, xm, w, dp, engaged))
+    if fidelity == "isothermal":
+        return q / truck.accumulator.gas_mass_kg, 0.0
+    th = truck.thermal
+    if fidelity == "adiabatic":
+        th = acc.AccumulatorThermal(th.foam_mass_kg, th.foam_cp_j_kgk, 0.0, th.ambient_temperature_k)
+    dv, dT = acc.rhs(truck.accumulator, th, s.v, s.T, q)
+    return float(dv), float(dT)
+
+
+def integrate(truck: Truck, fidelity: str, s: HydraulicState, xp: float, xm: float, w: float, dt: float,
+              substeps: int = 2) -> HydraulicState:
+    """Classical RK4 over ``dt`` [s] with the displacement held (``substeps`` steps)."""
+    h = dt / substeps
+    v, T = s.v, s.T
+    for _ in range(substeps):
+        k1 = _rates(truck, fidelity, HydraulicState(v, T), xp, xm, w)
+        k2 = _rates(truck, fidelity, HydraulicState(v + 0.5 * h * k1[0], T + 0.5 * h * k1[1]), xp, xm, w)
+        k3 = _rates(truck, fidelity, HydraulicState(v + 0.5 * h * k2[0], T + 0.5 * h * k2[1]), xp, xm, w)
+        k4 = _rates(truck, fidelity, HydraulicState(v + h * k3[0], T + h * k3[1]), xp, xm, w)
+        v += h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        T += h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    return HydraulicState(v, T)
+
+
+def pm_limits(truck: Truck, w_pm: float, ratio: float, dp: float) -> tuple[float, float]:
+    """(max motoring, max pumping) torque at the propshaft [N m] at full stroke."""
+    D = truck.pm_displacement_m3
+    t_m = float(pm.shaft_torque(truck.pm, D, 1.0, 0.0, w_pm, dp))
+    t_p = float(pm.shaft_torque(truck.pm, D, 0.0, 1.0, w_pm, dp))
+    return max(shaft_to_prop(truck, t_m, ratio), 0.0), min(shaft_to_prop(truck, t_p, ratio), 0.0)
