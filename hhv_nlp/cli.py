@@ -12,13 +12,10 @@ import sys
 from pathlib import Path
 
 from hhv_nlp import __version__
+from hhv_nlp.ocp.ipopt import SolverFailure
 from hhv_nlp.schema import ProblemError
 
 EXIT_OK, EXIT_SOLVER, EXIT_INPUT = 0, 1, 2
-
-
-class SolverFailure(RuntimeError):
-    """A solver ended without a usable answer; the message carries its status and what it means."""
 
 
 def _meta(problem) -> dict:
@@ -86,8 +83,16 @@ def cmd_solve(args) -> int:
     write_results(res, out, _meta(problem), figs)
     summary = json.loads((out / "summary.json").read_text())
     print(_paragraph(summary))
+    _warn_failed_limits(summary)
     print(f"results written to {out}/")
     return EXIT_OK
+
+
+def _warn_failed_limits(summary: dict) -> None:
+    for r in summary.get("cases", []) + summary.get("grades", []):
+        if not r.get("meets_limit", True):
+            print("note: a performance requirement is not met (see above)")
+            return
 
 
 def cmd_validate(args) -> int:

@@ -119,3 +119,53 @@ def hybrid_figures(results, folder: Path, engine: Engine, s: float) -> list[str]
     figure_power_split(ts, folder / "power_split_first_300s.png", f"{results.problem_name}: first 300 s",
                        (0.0, 300.0))
     return figs + ["power_split.png", "power_split_first_300s.png"]
+
+
+def figure_acceleration(ts, path: Path, target_mph: float) -> None:
+    """Speed traces of the acceleration cases (paper Fig. 17): NLP solid, forward simulation dashed."""
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for i, case in enumerate(dict.fromkeys(ts["case"])):
+        for src, ls in (("nlp", "-"), ("simulation", "--")):
+            m = (ts["case"] == case) & (ts["source"] == src)
+            ax.plot(ts["time_s"][m], ts["speed_mps"][m] / MPH, ls, color=f"C{i}", lw=1.2,
+                    label=f"{case} ({src})")
+    ax.axhline(target_mph, color="k", lw=0.6)
+    ax.axhline(25, color="k", lw=0.4, ls=":")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("speed [mph]")
+    ax.set_title(f"full-load acceleration to {target_mph:g} mph")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def figure_traction(truck, grades_percent, rows, path: Path) -> None:
+    """Engine-only tractive force per gear against road load on each grade (gradeability)."""
+    from hhv_nlp.ocp.performance import excess_force, resistance_force
+
+    fig, ax = plt.subplots(figsize=(8, 5))
+    dl, e = truck.driveline, truck.engine
+    for g in range(2, dl.n_gears + 1):
+        k = dl.final_drive_ratio * dl.gear_ratios[g - 1] / dl.wheel_radius_m
+        v = np.linspace(e.idle_speed_rad_s / k, e.high_idle_speed_rad_s / k, 200)
+        F = excess_force(truck, v, g, 0.0) + resistance_force(truck, v, 0.0)
+        ax.plot(v / MPH, F / 1e3, lw=1, label=f"gear {g}")
+    v = np.linspace(1, 30, 200)
+    for gp, r in zip(grades_percent, rows, strict=True):
+        ax.plot(v / MPH, resistance_force(truck, v, np.arctan(gp / 100)) / 1e3, "k--", lw=0.8)
+        ax.plot(r["nlp_speed_mph"], float(resistance_force(truck, r["nlp_speed_mph"] * MPH,
+                                                            np.arctan(gp / 100))) / 1e3, "ko")
+        ax.annotate(f"{gp:g} %: {r['nlp_speed_mph']:.1f} mph", (r["nlp_speed_mph"], float(resistance_force(
+            truck, r["nlp_speed_mph"] * MPH, np.arctan(gp / 100))) / 1e3), textcoords="offset points",
+            xytext=(-90, 8), fontsize=8)
+    ax.set_ylim(0, 40)
+    ax.set_xlabel("speed [mph]")
+    ax.set_ylabel("force [kN]")
+    ax.set_title("engine-only tractive force and road load on grades")
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -267,12 +267,65 @@ def load_problem(path: str | Path) -> Problem:
     if p["powertrain"] == "hybrid" and p["task"] == "simulate" and controller == "stock":
         raise ProblemError(f"{src}: key 'controller': a hybrid simulation needs a power-management controller "
                            "(baseline_rules)")
+    solver = _solver_options(p, design, src)
     return Problem(name=p["name"], task=p["task"], source=path, vehicle_name=vpath, vehicle=vehicle,
                    powertrain=p["powertrain"], design=design, cycle_spec=p["cycle"], cycle=cycle,
-                   accumulator_fidelity=p["model"]["accumulator"], controller=controller, solver=p["solver"],
+                   accumulator_fidelity=p["model"]["accumulator"], controller=controller, solver=solver,
                    soc_initial=p["soc"]["initial"], soc_final=p["soc"]["final"],
                    output=out, description=p["description"], file_hash=hashlib.sha256(text.encode()).hexdigest(),
                    raw=data)
+
+
+ACCELERATION_SPEC = {
+    "target_speed_mph": Field("number", 45.0, lo=1.0, hi=80.0),
+    "limit_s": Field("number", 24.0, lo=0.1),
+    "shift_time_s": Field("number", 0.4, lo=0.0, hi=3.0),
+    "intervals_per_phase": Field("int", 30, lo=4, hi=400),
+    "transcription": Field("str", "trapezoidal", choices=("trapezoidal",)),
+    "max_time_s": Field("number", None, lo=0.1),
+    "max_iter": Field("int", 3000, lo=1),
+    "pm_min_stroke": Field("number", 0.3, lo=0.0, hi=1.0),
+    "cases": Field("mapping", None),
+}
+CASE_SPEC = {
+    "label": Field("str"),
+    "engine_scale": DESIGN_SPEC["engine_scale"],
+    "soc_initial": Field("number", 0.0, lo=0.0, hi=1.0),
+}
+GRADEABILITY_SPEC = {
+    "grades_percent": Field("numbers", [2.0, 3.0], lo=0.0, hi=40.0, min_length=1),
+    "min_speeds_mph": Field("numbers", [55.0, 45.0], lo=0.0, hi=100.0, min_length=1),
+}
+
+
+def _solver_options(p: dict, design: dict, src: str) -> dict:
+    """Validate the task-specific ``solver`` mapping (filling defaults)."""
+    raw = dict(p["solver"])
+    if p["task"] == "acceleration":
+        cases = raw.pop("cases", None)
+        o = validate(raw, {k: f for k, f in ACCELERATION_SPEC.items() if k != "cases"}, src, "solver.")
+        if cases is None:
+            cases = [{"label": "conventional s=1.00, SOC 0", "engine_scale": 1.0, "soc_initial": 0.0},
+                     {"label": f"s={design['engine_scale']:.2f}, SOC 0", "engine_scale": design["engine_scale"],
+                      "soc_initial": 0.0}]
+            if p["powertrain"] == "hybrid":
+                cases.append({"label": f"s={design['engine_scale']:.2f}, SOC 1",
+                              "engine_scale": design["engine_scale"], "soc_initial": 1.0})
+        if not isinstance(cases, list) or not cases:
+            raise ProblemError(f"{src}: key 'solver.cases': expected a non-empty list of cases")
+        o["cases"] = [validate(c, CASE_SPEC, src, f"solver.cases[{i}].") for i, c in enumerate(cases)]
+        for i, c in enumerate(o["cases"]):
+            if c["soc_initial"] > 0 and p["powertrain"] != "hybrid":
+                raise ProblemError(f"{src}: key 'solver.cases[{i}].soc_initial': a conventional truck has no "
+                                   "accumulator (use 0)")
+        return o
+    if p["task"] == "gradeability":
+        o = validate(raw, GRADEABILITY_SPEC, src, "solver.")
+        if len(o["grades_percent"]) != len(o["min_speeds_mph"]):
+            raise ProblemError(f"{src}: key 'solver.min_speeds_mph': expected one limit per grade "
+                               f"({len(o['grades_percent'])}), got {len(o['min_speeds_mph'])}")
+        return o
+    return validate(raw, {}, src, "solver.")
 
 
 def _check_segments(cycle: Cycle, vehicle: dict, src: str, spec: str) -> None:

@@ -194,7 +194,7 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
     report_every = max(N // 10, 1)
     for k in range(N):
         p_a, p_r, dp = delta_p(truck, s)
-        soc = float(acc.soc_from_specific_volume(ad, s.v))
+        soc = _soc(ad, s.v)
         cols["accumulator_pressure_pa"][k] = p_a
         cols["reservoir_pressure_pa"][k] = p_r
         cols["gas_temperature_k"][k] = s.T
@@ -211,9 +211,14 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
                 if not _within_limits(truck, nxt, v_full, v_empty):
                     xp, xm, nxt = _limit_displacement(truck, fidelity, s, nxt, xp, xm, w_pm[k], cycle.dt[k],
                                                       v_full, v_empty)
+        T_sh = 0.0
         if xp + xm > 0:
             dp_mean = 0.5 * (dp + delta_p(truck, nxt)[2])
             T_sh = float(pm.shaft_torque(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm[k], dp_mean))
+            if xp > 0 and T_sh <= 0.0:
+                # limited to a stroke where the losses exceed the motor torque: declutch instead of dragging
+                xp = xm = 0.0
+        if xp + xm > 0:
             cols["pm_torque_nm"][k] = T_sh
             cols["pm_displacement_fraction"][k] = xp - xm
             cols["pm_prop_torque"][k] = shaft_to_prop(truck, T_sh, ratio[k])
@@ -234,7 +239,7 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
     w_w = cycle.v_mean / dl.wheel_radius_m
     brake_power = np.maximum(-(T_w_req - np.minimum(T_w_pm, 0.0)) * w_w, 0.0) * (T_w_req < 0)
     pm_power = cols["pm_torque_nm"] * w_pm
-    soc_final = float(acc.soc_from_specific_volume(ad, s.v))
+    soc_final = _soc(ad, s.v)
     ts = timeseries_frame(cycle, gears=e.gears, w_e=e.w_e, T_e=e.T_e, fuel_rate=e.fuel_rate, brake_power=brake_power,
                           pm_speed_rad_s=np.where(cols["pm_displacement_fraction"] != 0, w_pm, 0.0),
                           pm_torque_nm=cols["pm_torque_nm"],
@@ -321,6 +326,14 @@ def _limit_displacement(truck: Truck, fidelity: str, s0, s1, xp: float, xm: floa
     if best is None:
         return 0.0, 0.0, integrate(truck, fidelity, s0, 0.0, 0.0, 0.0, dt) if fidelity == "thermal" else s0
     return xp * best_frac, xm * best_frac, best
+
+
+def _soc(ad, v: float) -> float:
+    """SOC of a state inside [v_full, v_empty]; round-off (below 1e-12) at the bounds is clipped, nothing else."""
+    from hhv_nlp.models import accumulator as acc
+
+    soc = float(acc.soc_from_specific_volume(ad, v))
+    return min(max(soc, 0.0), 1.0) if -1e-12 < soc < 1.0 + 1e-12 else soc
 
 
 def _within_limits(truck: Truck, s, v_full: float, v_empty: float) -> bool:

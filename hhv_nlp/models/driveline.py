@@ -103,3 +103,42 @@ class Driveline:
         T_e = np.where(moving, T_e, 0.0)
         T_e = T_e + accessory_power_w / np.maximum(w_e, 1.0)
         return w_e, T_e, locked & moving
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Forward (engine-to-wheel) relations, symbolic or numeric: used by the performance NLPs and the forward
+# full-throttle simulation. They are the same physics as engine_operating_point, written in the forward
+# direction (the engine drives, so every stage multiplies by its efficiency).
+
+def gear_equivalent_mass(dl: Driveline, m_eq_kg: float, gear: int) -> float:
+    """Equivalent mass [kg] in a locked gear: the engine inertia reflected to the road through the gears
+    (its torque J_e alpha_e passes the same efficiencies as the engine torque)."""
+    if gear in dl.converter_gears:
+        return m_eq_kg
+    i = dl.gear_ratios[gear - 1] * dl.final_drive_ratio
+    eta = dl.gear_efficiencies[gear - 1] * dl.final_drive_efficiency
+    return m_eq_kg + dl.engine_inertia_kg_m2 * i * i * eta / dl.wheel_radius_m**2
+
+
+def engine_speed_locked(dl: Driveline, v, gear: int):
+    """Engine speed [rad/s] in a locked gear at vehicle speed ``v`` [m/s]."""
+    return v / dl.wheel_radius_m * dl.final_drive_ratio * dl.gear_ratios[gear - 1]
+
+
+def wheel_force_from_turbine(dl: Driveline, T_turbine, gear: int):
+    """Tractive force [N] from transmission-input torque ``T_turbine`` >= 0 (forward power flow)."""
+    g = gear - 1
+    return (T_turbine * dl.gear_ratios[g] * dl.gear_efficiencies[g] * dl.final_drive_ratio
+            * dl.final_drive_efficiency / dl.wheel_radius_m)
+
+
+def converter_match(dl: Driveline, v, w_e, pump_torque, gear: int = 1):
+    """Open converter in ``gear``: residual of the pump-torque balance (zero at the operating point) and the
+    turbine torque [N m]. ``pump_torque`` is what the engine delivers to the pump at speed ``w_e``.
+
+    residual = (w_e / K(SR))^2 - pump_torque,  SR = w_t / w_e,  T_t = TR(SR) pump_torque.
+    """
+    w_t = engine_speed_locked(dl, v, gear)
+    sr = w_t / w_e
+    tc = dl.converter
+    return (w_e / tc.capacity_factor_at(sr)) ** 2 - pump_torque, tc.torque_ratio_at(sr) * pump_torque, sr

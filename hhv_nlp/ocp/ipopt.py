@@ -1,0 +1,66 @@
+"""IPOPT through CasADi: options, progress output, and status handling.
+
+A solve that does not end in success raises :class:`SolverFailure` carrying IPOPT's status and what it means,
+so no caller ever reports a number from a failed solve.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+STATUS_MEANING = {
+    "Solve_Succeeded": "optimal solution found",
+    "Solved_To_Acceptable_Level": "solution found to IPOPT's acceptable (looser) tolerances",
+    "Infeasible_Problem_Detected": "the constraints cannot all be met: the request is not physically possible "
+                                   "for this truck (or the bounds contradict each other)",
+    "Restoration_Failed": "IPOPT could not find a feasible point from here: the request is most likely "
+                          "infeasible, or badly scaled",
+    "Maximum_Iterations_Exceeded": "iteration limit reached before convergence; raise solver.max_iter or check "
+                                   "the problem's scaling",
+    "Maximum_CpuTime_Exceeded": "time limit reached before convergence",
+    "Search_Direction_Becomes_Too_Small": "no further progress possible; the result is not certified optimal",
+    "Diverging_Iterates": "iterates diverge: the problem is probably unbounded or badly scaled",
+    "Invalid_Number_Detected": "a function returned NaN or Inf: a model was evaluated outside its domain",
+    "Error_In_Step_Computation": "the linear solver failed: the problem is probably degenerate",
+    "User_Requested_Stop": "stopped by request",
+}
+SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+class SolverFailure(RuntimeError):
+    """A solver ended without a usable answer; the message carries its status and what it means."""
+
+    def __init__(self, what: str, status: str, iterations: int | None = None):
+        self.status = status
+        self.iterations = iterations
+        meaning = STATUS_MEANING.get(status, "see the IPOPT documentation")
+        it = f" after {iterations} iterations" if iterations is not None else ""
+        super().__init__(f"{what}: IPOPT status {status}{it}: {meaning}")
+
+
+def ipopt_options(quiet: bool, max_iter: int = 3000, tol: float = 1e-8, extra: dict | None = None) -> dict:
+    opts = {
+        "ipopt.max_iter": max_iter,
+        "ipopt.tol": tol,
+        "ipopt.print_level": 0 if quiet else 5,
+        "ipopt.sb": "yes",
+        "print_time": False,
+    }
+    if extra:
+        opts.update({k if k.startswith("ipopt.") else f"ipopt.{k}": v for k, v in extra.items()})
+    return opts
+
+
+def solve_opti(opti: ca.Opti, what: str, quiet: bool = True, max_iter: int = 3000, tol: float = 1e-8,
+               extra: dict | None = None):
+    """Solve an Opti problem with IPOPT; returns (solution, stats). Raises SolverFailure unless it succeeded."""
+    opti.solver("ipopt", ipopt_options(quiet, max_iter, tol, extra))
+    try:
+        sol = opti.solve()
+    except RuntimeError:
+        stats = opti.stats()
+        raise SolverFailure(what, stats.get("return_status", "unknown"), stats.get("iter_count")) from None
+    stats = sol.stats()
+    if stats.get("return_status") not in SUCCESS:
+        raise SolverFailure(what, stats.get("return_status", "unknown"), stats.get("iter_count"))
+    return sol, stats

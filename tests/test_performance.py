@@ -1,0 +1,92 @@
+"""Acceleration and gradeability NLPs against independent cross-checks; IPOPT status handling."""
+
+import copy
+
+import pytest
+
+from hhv_nlp.cli import main
+from hhv_nlp.cycles import MPH
+from hhv_nlp.models.powertrain import build_truck
+from hhv_nlp.ocp import performance as P
+
+V45 = 45 * MPH
+
+
+@pytest.fixture(scope="module")
+def trucks(fmtv_vehicle):
+    v = copy.deepcopy(fmtv_vehicle)
+    return {s: build_truck(v, dict(v["design"], engine_scale=s)) for s in (1.0, 0.94)}
+
+
+@pytest.fixture(scope="module")
+def engine_only(trucks):
+    out = {}
+    for s, tr in trucks.items():
+        sim = P.full_throttle_simulation(tr, V45, 0.0, "adiabatic", 0.4, False)
+        out[s] = (sim, P.acceleration_nlp(tr, V45, 0.0, "adiabatic", 0.4, False, sim, intervals=20))
+    return out
+
+
+def test_acceleration_nlp_not_slower_than_full_throttle_and_within_3_percent(engine_only):
+    for sim, nlp in engine_only.values():
+        assert nlp["status"] == "Solve_Succeeded"
+        assert nlp["time_s"] <= sim["time_s"] * (1 + 1e-4)  # discretisation slack of 0.01 %
+        assert nlp["time_s"] >= sim["time_s"] * 0.97
+        assert 0 < nlp["time_25mph_s"] < nlp["time_s"]
+
+
+def test_smaller_engine_is_slower(engine_only):
+    assert engine_only[0.94][1]["time_s"] > engine_only[1.0][1]["time_s"]
+    assert engine_only[0.94][0]["time_s"] > engine_only[1.0][0]["time_s"]
+
+
+def test_full_accumulator_is_faster(trucks, engine_only):
+    tr = trucks[0.94]
+    sim1 = P.full_throttle_simulation(tr, V45, 1.0, "adiabatic", 0.4, True)
+    assert sim1["time_s"] < engine_only[0.94][0]["time_s"] - 3.0
+    nlp1 = P.acceleration_nlp(tr, V45, 1.0, "adiabatic", 0.4, True, sim1, intervals=20)
+    assert nlp1["time_s"] <= sim1["time_s"] * (1 + 1e-4)
+    assert nlp1["time_s"] < engine_only[0.94][1]["time_s"]
+
+
+def test_transcription_refinement_converges(trucks):
+    tr = trucks[1.0]
+    sim = P.full_throttle_simulation(tr, V45, 0.0, "adiabatic", 0.4, False)
+    t = [P.acceleration_nlp(tr, V45, 0.0, "adiabatic", 0.4, False, sim, intervals=n)["time_s"] for n in (8, 16, 32)]
+    assert abs(t[2] - t[1]) < abs(t[1] - t[0])
+
+
+@pytest.mark.parametrize("grade", [2.0, 3.0])
+def test_gradeability_nlp_matches_rootfind(trucks, grade):
+    import numpy as np
+
+    for tr in trucks.values():
+        nlp = P.gradeability_nlp(tr, float(np.arctan(grade / 100)))
+        ref = P.gradeability_rootfind(tr, float(np.arctan(grade / 100)))
+        assert nlp["gear"] == ref["gear"]
+        assert abs(nlp["speed_mps"] - ref["speed_mps"]) / MPH < 0.1
+        # at that speed the force balance holds with no excess (the engine is at its limit)
+        assert abs(float(P.excess_force(tr, nlp["speed_mps"], nlp["gear"], float(np.arctan(grade / 100))))) < 5.0
+
+
+def test_steeper_grade_is_slower(trucks):
+    import numpy as np
+
+    tr = trucks[1.0]
+    v2 = P.gradeability_rootfind(tr, float(np.arctan(0.02)))["speed_mps"]
+    v3 = P.gradeability_rootfind(tr, float(np.arctan(0.03)))["speed_mps"]
+    v6 = P.gradeability_rootfind(tr, float(np.arctan(0.06)))["speed_mps"]
+    assert v2 > v3 > v6
+
+
+def test_infeasible_acceleration_reported_with_ipopt_status(tmp_path, capsys):
+    prob = tmp_path / "a.yaml"
+    prob.write_text("name: a\ntask: acceleration\npowertrain: conventional\nsolver:\n  max_time_s: 5\n"
+                    "  intervals_per_phase: 6\n  cases:\n    - {label: c, engine_scale: 1.0, soc_initial: 0.0}\n")
+    out = tmp_path / "out"
+    rc = main(["solve", str(prob), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert "IPOPT status" in err and ("Infeasible" in err or "Restoration_Failed" in err)
+    assert "Traceback" not in err
+    assert not out.exists()
