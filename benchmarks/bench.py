@@ -15,7 +15,7 @@ import time
 from hhv_nlp.cycles import load_cycle
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.problem import load_vehicle
-from hhv_nlp.simulate import simulate_conventional
+from hhv_nlp.simulate import simulate_conventional, simulate_hybrid
 
 
 def timed(fn, repeat: int) -> tuple[float, float]:
@@ -43,6 +43,10 @@ def main() -> None:
     print(f"| conventional simulation, FMTV duty cycle (2140 intervals) | {med:.3f} | {mx:.3f} |")
     med, mx = timed(lambda: simulate_conventional(build_truck(veh, design), cycle), args.repeat)
     print(f"| same, including building the truck (engine spline fit) | {med:.3f} | {mx:.3f} |")
+    hybrid = build_truck(veh, veh["design"])
+    for fid in ("thermal", "adiabatic", "isothermal"):
+        med, mx = timed(lambda fid=fid: simulate_hybrid(hybrid, cycle, fid, 0.0), args.repeat)
+        print(f"| hybrid, baseline rules, {fid} accumulator, FMTV duty cycle | {med:.3f} | {mx:.3f} |")
 
 
 if __name__ == "__main__":

@@ -72,7 +72,7 @@ def _rates(truck: Truck, fidelity: str, s: HydraulicState, xp: float, xm: float,
         return q / truck.accumulator.gas_mass_kg, 0.0
     th = truck.thermal
     if fidelity == "adiabatic":
-        th = acc.AccumulatorThermal(th.foam_mass_kg, th.foam_cp_j_kgk, 0.0, th.ambient_temperature_k)
+        th = acc.without_wall_heat(th)
     dv, dT = acc.rhs(truck.accumulator, th, s.v, s.T, q)
     return float(dv), float(dT)
 

@@ -18,6 +18,7 @@ the precharge state: still one state), ``thermal`` (both states, eq. 1).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -52,6 +53,12 @@ class AccumulatorThermal:
     foam_cp_j_kgk: float = 1500.0
     wall_conductance_w_k: float = 25.0
     ambient_temperature_k: float = 300.0
+
+
+@lru_cache(maxsize=32)
+def without_wall_heat(th: AccumulatorThermal) -> AccumulatorThermal:
+    """The same gas/foam parameters with no wall heat transfer (the ``adiabatic`` fidelity)."""
+    return AccumulatorThermal(th.foam_mass_kg, th.foam_cp_j_kgk, 0.0, th.ambient_temperature_k)
 
 
 def specific_volume_from_soc(d: AccumulatorDesign, soc):

@@ -75,7 +75,7 @@ def accumulator_rates(truck: Truck, fidelity: str, vg, T, q):
     if fidelity == "isothermal":
         return q / truck.accumulator.gas_mass_kg, 0.0 * q
     if fidelity == "adiabatic":
-        th = acc.AccumulatorThermal(th.foam_mass_kg, th.foam_cp_j_kgk, 0.0, th.ambient_temperature_k)
+        th = acc.without_wall_heat(th)
     return acc.rhs(truck.accumulator, th, vg, T, q)
 
 
