@@ -143,13 +143,12 @@ def figure_acceleration(ts, path: Path, target_mph: float) -> None:
 
 def figure_traction(truck, grades_percent, rows, path: Path) -> None:
     """Engine-only tractive force per gear against road load on each grade (gradeability)."""
-    from hhv_nlp.ocp.performance import excess_force, resistance_force
+    from hhv_nlp.ocp.performance import excess_force, locked_gear_speed_range, resistance_force
 
     fig, ax = plt.subplots(figsize=(8, 5))
-    dl, e = truck.driveline, truck.engine
+    dl = truck.driveline
     for g in range(2, dl.n_gears + 1):
-        k = dl.final_drive_ratio * dl.gear_ratios[g - 1] / dl.wheel_radius_m
-        v = np.linspace(e.idle_speed_rad_s / k, e.high_idle_speed_rad_s / k, 200)
+        v = np.linspace(*locked_gear_speed_range(truck, g), 200)
         F = excess_force(truck, v, g, 0.0) + resistance_force(truck, v, 0.0)
         ax.plot(v / MPH, F / 1e3, lw=1, label=f"gear {g}")
     v = np.linspace(1, 30, 200)

@@ -481,16 +481,22 @@ def excess_force(truck: Truck, v, gear: int, grade_rad: float):
     return F - resistance_force(truck, v, grade_rad)
 
 
+def locked_gear_speed_range(truck: Truck, gear: int) -> tuple[float, float]:
+    """Vehicle speeds [m/s] at which a locked ``gear`` keeps the engine between idle and high idle."""
+    dl, e = truck.driveline, truck.engine
+    k = dl.final_drive_ratio * dl.gear_ratios[gear - 1] / dl.wheel_radius_m
+    return e.idle_speed_rad_s / k, e.high_idle_speed_rad_s / k
+
+
 def gradeability_rootfind(truck: Truck, grade_rad: float) -> dict:
     """Highest steady speed per locked gear by bracketing the last sign change of the excess force."""
-    dl, e = truck.driveline, truck.engine
+    dl = truck.driveline
     best = {"speed_mps": 0.0, "gear": None}
     per_gear = {}
     for g in range(1, dl.n_gears + 1):
         if g in dl.converter_gears:
             continue
-        k = dl.final_drive_ratio * dl.gear_ratios[g - 1] / dl.wheel_radius_m
-        v_lo, v_hi = e.idle_speed_rad_s / k, e.high_idle_speed_rad_s / k
+        v_lo, v_hi = locked_gear_speed_range(truck, g)
         vs = np.linspace(v_lo, v_hi, 400)
         f = np.array([float(excess_force(truck, v, g, grade_rad)) for v in vs])
         ok = np.nonzero(f >= 0)[0]
@@ -509,14 +515,13 @@ def gradeability_rootfind(truck: Truck, grade_rad: float) -> dict:
 
 def gradeability_nlp(truck: Truck, grade_rad: float, quiet: bool = True) -> dict:
     """For each locked gear: max v s.t. excess force >= 0 and engine-speed limits (IPOPT); best gear wins."""
-    dl, e = truck.driveline, truck.engine
+    dl = truck.driveline
     best = {"speed_mps": 0.0, "gear": None, "iterations": 0}
     per_gear = {}
     for g in range(1, dl.n_gears + 1):
         if g in dl.converter_gears:
             continue
-        k = dl.final_drive_ratio * dl.gear_ratios[g - 1] / dl.wheel_radius_m
-        v_lo, v_hi = e.idle_speed_rad_s / k, e.high_idle_speed_rad_s / k
+        v_lo, v_hi = locked_gear_speed_range(truck, g)
         if float(excess_force(truck, v_lo, g, grade_rad)) < 0 and float(excess_force(
                 truck, 0.5 * (v_lo + v_hi), g, grade_rad)) < 0 and float(excess_force(truck, v_hi * 0.97, g,
                                                                                        grade_rad)) < 0:
