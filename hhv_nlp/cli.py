@@ -46,6 +46,28 @@ def run_problem(problem, quiet: bool = False):
         res = simulate_hybrid(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial,
                               problem.controller, problem.name, quiet=quiet)
         return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
+    if problem.task == "dp":
+        from hhv_nlp.dp import DPOptions, dp_results, solve_dp
+
+        o = problem.solver
+        soc_f = problem.soc_final if problem.soc_final is not None else problem.soc_initial
+        opts = DPOptions(o["soc_points"], o["stroke_points"], o["torque_points"], o["terminal"], o["alpha_kg"],
+                         o["window"])
+        sweep = None
+        if o["sweep_soc_points"]:
+            sweep = []
+            for n in o["sweep_soc_points"]:
+                s_ = solve_dp(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f,
+                              DPOptions(int(n), *list(opts.__dict__.values())[1:]), quiet=True)
+                row = {"soc_points": int(n), "fuel_g": float(s_.fuel_g.sum()), "total_cost_g": s_.total_cost,
+                       "soc_final": float(s_.soc[-1]), "seconds": s_.seconds}
+                sweep.append(row)
+                if not quiet:
+                    print(f"  dp sweep: {n} SOC points: fuel {row['fuel_g']:.2f} g, SOC_N {row['soc_final']:.4f}, "
+                          f"{row['seconds']:.1f} s")
+        sol = solve_dp(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f, opts, quiet)
+        res = dp_results(truck, problem.cycle, sol, problem.accumulator_fidelity, problem.name, opts, soc_f, sweep)
+        return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
     if problem.task in ("acceleration", "gradeability"):
         from hhv_nlp.ocp.performance import run_performance_task
 
@@ -58,7 +80,11 @@ def _paragraph(summary: dict) -> str:
     if "paragraph" in s:
         return s["paragraph"]
     extra = ""
-    if "soc_final" in s:
+    if "soc_final" in s and "charge_neutral_fuel_economy_mpg" not in s:
+        extra = (f" SOC {s['soc_initial']:.2f} -> {s['soc_final']:.3f} (target {s['soc_final_target']:.2f}), peak "
+                 f"pressure {s['max_accumulator_pressure_bar']:.0f} bar, regenerated "
+                 f"{s['regenerated_energy_kj'] / 1e3:.1f} MJ.")
+    elif "soc_final" in s:
         extra = (f" SOC {s['soc_initial']:.2f} -> {s['soc_final']:.2f} (range {s['soc_min']:.2f}-{s['soc_max']:.2f}), "
                  f"peak pressure {s['max_accumulator_pressure_bar']:.0f} bar, regenerated "
                  f"{s['regenerated_energy_kj'] / 1e3:.1f} MJ; charge-neutral fuel economy "
@@ -67,7 +93,8 @@ def _paragraph(summary: dict) -> str:
             f"{s['distance_km']:.2f} km): fuel {s['fuel_kg']:.3f} kg ({s['fuel_l']:.2f} L), fuel economy "
             f"{s['fuel_economy_mpg']:.2f} mpg ({s['fuel_l_per_100km']:.1f} L/100 km), engine mean BSFC "
             f"{s['mean_bsfc_g_kwh']:.0f} g/kWh, braking energy {s['braking_energy_kj'] / 1e3:.1f} MJ, "
-            f"{s['shifts']} shifts, {s['trace_miss_intervals']} intervals where the trace could not be followed; "
+            f"{s['shifts']} shifts, {s.get('trace_miss_intervals', 0)} intervals where the trace could not be "
+            "followed; "
             f"solved in {s['solver']['solve_seconds']:.2f} s." + extra)
 
 

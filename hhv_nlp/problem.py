@@ -97,7 +97,7 @@ VEHICLE_SPEC: dict[str, Any] = {
     "design": DESIGN_SPEC,
 }
 
-TASKS = ("simulate", "acceleration", "gradeability")
+TASKS = ("simulate", "acceleration", "gradeability", "dp")
 CONTROLLERS = ("stock", "baseline_rules")
 
 PROBLEM_SPEC: dict[str, Any] = {
@@ -292,6 +292,15 @@ CASE_SPEC = {
     "engine_scale": DESIGN_SPEC["engine_scale"],
     "soc_initial": Field("number", 0.0, lo=0.0, hi=1.0),
 }
+DP_SPEC = {
+    "soc_points": Field("int", 201, lo=3, hi=5001),
+    "stroke_points": Field("int", 41, lo=3, hi=1001),
+    "torque_points": Field("int", 161, lo=5, hi=5001),
+    "terminal": Field("str", "penalty", choices=("penalty", "window")),
+    "alpha_kg": Field("number", 50.0, lo=0.0),
+    "window": Field("number", 0.01, lo=0.0, hi=1.0),
+    "sweep_soc_points": Field("numbers", None, lo=3, hi=5001),
+}
 GRADEABILITY_SPEC = {
     "grades_percent": Field("numbers", [2.0, 3.0], lo=0.0, hi=40.0, min_length=1),
     "min_speeds_mph": Field("numbers", [55.0, 45.0], lo=0.0, hi=100.0, min_length=1),
@@ -324,6 +333,14 @@ def _solver_options(p: dict, design: dict, src: str) -> dict:
         if len(o["grades_percent"]) != len(o["min_speeds_mph"]):
             raise ProblemError(f"{src}: key 'solver.min_speeds_mph': expected one limit per grade "
                                f"({len(o['grades_percent'])}), got {len(o['min_speeds_mph'])}")
+        return o
+    if p["task"] == "dp":
+        o = validate(raw, DP_SPEC, src, "solver.")
+        if p["powertrain"] != "hybrid":
+            raise ProblemError(f"{src}: key 'powertrain': task dp optimises the hybrid's power split (hybrid)")
+        if p["model"]["accumulator"] == "thermal":
+            raise ProblemError(f"{src}: key 'model.accumulator': task dp solves the one-state accumulator models in "
+                               "this version (isothermal, adiabatic); the two-state (SOC, T) grid is not available yet")
         return o
     return validate(raw, {}, src, "solver.")
 

@@ -23,6 +23,9 @@ STATUS_MEANING = {
     "Invalid_Number_Detected": "a function returned NaN or Inf: a model was evaluated outside its domain",
     "Error_In_Step_Computation": "the linear solver failed: the problem is probably degenerate",
     "User_Requested_Stop": "stopped by request",
+    "infeasible_terminal_condition": "no control sequence on the grids reaches the demanded final SOC from the "
+                                     "initial state on this cycle (widen the window, or ask for a reachable SOC)",
+    "target_speed_not_reached": "the truck does not reach the target speed within the time limit",
 }
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -30,12 +33,12 @@ SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 class SolverFailure(RuntimeError):
     """A solver ended without a usable answer; the message carries its status and what it means."""
 
-    def __init__(self, what: str, status: str, iterations: int | None = None):
+    def __init__(self, what: str, status: str, iterations: int | None = None, solver: str = "IPOPT"):
         self.status = status
         self.iterations = iterations
-        meaning = STATUS_MEANING.get(status, "see the IPOPT documentation")
+        meaning = STATUS_MEANING.get(status, f"see the {solver} documentation")
         it = f" after {iterations} iterations" if iterations is not None else ""
-        super().__init__(f"{what}: IPOPT status {status}{it}: {meaning}")
+        super().__init__(f"{what}: {solver} status {status}{it}: {meaning}")
 
 
 def ipopt_options(quiet: bool, max_iter: int = 3000, tol: float = 1e-8, extra: dict | None = None) -> dict:

@@ -207,7 +207,7 @@ def full_throttle_simulation(truck: Truck, v_target: float, soc0: float, fidelit
                 gear += 1
                 shift_left = shift_time_s
     if "target" not in crossing:
-        raise SolverFailure("full-throttle simulation", "target_speed_not_reached")
+        raise SolverFailure("full-throttle simulation", "target_speed_not_reached", solver="simulation")
     soc = np.array(tr.soc)
     empty = np.nonzero(soc <= 1e-6)[0]
     v_empty = float(tr.speed_mps[empty[0]]) if use_pm and soc0 > 0 and len(empty) else None

@@ -1,0 +1,363 @@
+"""Dynamic programming for the hybrid's power management (paper §8; task ``dp``).
+
+Backward Bellman recursion over the cycle's intervals on a state grid of SOC (``isothermal`` and ``adiabatic``
+accumulator: one state), with the PM displacement fraction on a grid as control and the gear chosen per stage.
+Cost J = sum of fuel + alpha (SOC_N - SOC_f)^2 (``terminal: penalty``) or a hard window |SOC_N - SOC_f| <= tol
+(``terminal: window``).
+
+Structure (DESIGN §4.1): the PM sits after the transmission, so the engine's fuel depends on the stage, the PM
+torque and the gear, not on the state. For every stage the best gear and its fuel are tabulated once against
+the PM propshaft torque on a fine grid that contains zero and the stage's own demand (vectorised over gears).
+The control is the stroke x, whose feasibility |x| <= 1 does not depend on the state: with the torque itself as
+control, a torque that needs full stroke is feasible at one pressure and not a hair below it, and that made the
+cost-to-go discontinuous at the grid nodes (the forward pass then cost up to 2x the backward estimate). The state
+update uses the trapezoidal pressure rule of the NLP:
+
+    v_{k+1} = v_k + dt (Q(x, dp_k) + Q(x, dp_{k+1})) / (2 m_g),    T_pm = T(x, (dp_k + dp_{k+1}) / 2),
+
+solved by fixed-point iteration for v_{k+1}; the fuel is the stage's table at T_pm. Besides the stroke grid each
+state also tries the stroke that gives exactly the stage's demand (clipped to full stroke): "the PM covers it
+all" and "regeneration takes all the braking" are often optimal and a uniform grid almost never contains them.
+Infeasible combinations (SOC outside [0, 1], pressure above its limit, no gear that delivers the engine's share)
+cost ``inf``; the cost-to-go is interpolated
+linearly in SOC only between finite neighbours, so ``inf`` never leaks into a feasible value (a point between a
+feasible and an infeasible node is treated as infeasible: conservative, vanishing with grid refinement).
+The forward pass re-optimises at the exact state each stage.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from hhv_nlp.cycles import Cycle
+from hhv_nlp.models import accumulator as acc
+from hhv_nlp.models import gas
+from hhv_nlp.models import pump_motor as pm
+from hhv_nlp.models.driveline import transmit
+from hhv_nlp.models.powertrain import Truck
+from hhv_nlp.simulate import engine_points_all_gears, gear_feasibility
+
+
+@dataclass(frozen=True)
+class DPOptions:
+    soc_points: int = 201
+    stroke_points: int = 41  # PM displacement-fraction grid on [-1, 1] (odd: includes 0)
+    torque_points: int = 161  # fine PM-torque grid per stage for the engine-cost table
+    terminal: str = "penalty"  # penalty | window
+    alpha_kg: float = 50.0  # kg of fuel per unit SOC^2
+    window: float = 0.01
+    fixed_point_iterations: int = 4
+
+
+@dataclass
+class StageData:
+    T_pm: np.ndarray  # (n_u,) PM propshaft torque grid [N m]
+    fuel_g: np.ndarray  # (n_u,) fuel over the interval with the best gear [g]; inf if no gear
+    gear: np.ndarray  # (n_u,) best gear (0 when stopped)
+
+
+def _temperature(fidelity: str, truck: Truck, v: np.ndarray, T_table) -> np.ndarray:
+    if fidelity == "isothermal":
+        return np.full_like(v, truck.thermal.ambient_temperature_k)
+    return np.interp(v, T_table[0], T_table[1])
+
+
+def _dp(truck: Truck, v, T, soc):
+    return gas.pressure(T, v) - truck.reservoir.pressure(truck.accumulator, soc)
+
+
+def _stage_engine_costs(truck: Truck, cycle: Cycle, k_slice: slice, T_pm_grid: np.ndarray):
+    """Best-gear fuel [g] over each interval for every PM propshaft torque on the grid; (n_k, n_u) arrays."""
+    nodes = slice(k_slice.start, k_slice.stop + 1)
+    sub = Cycle(cycle.name, cycle.time_s[nodes], cycle.speed_mps[nodes], cycle.grade_rad[nodes], cycle.segment[nodes])
+    F = truck.wheel_force(sub)
+    T_req = truck.driveline.propshaft_torque_demand(F)
+    n_k, n_u = len(T_req), T_pm_grid.shape[1]
+    moving = sub.v_mean > 1e-3
+    # replicate each interval n_u times and evaluate all gears at once
+    T_eng = (T_req[:, None] - T_pm_grid).ravel()
+    v_rep = np.repeat(sub.v_mean, n_u)
+    a_rep = np.repeat(sub.accel, n_u)
+
+    class _C:  # the minimal cycle interface engine_points_all_gears needs
+        v_mean, accel, n_intervals = v_rep, a_rep, len(v_rep)
+
+    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, _C, T_eng)
+    ok = gear_feasibility(truck, w_e, T_e, T_max, w_in)
+    f = truck.engine.fuel_rate(w_e, np.minimum(T_e, T_max), truck.engine_scale)
+    f = np.where(ok, f, np.inf)
+    best = np.argmin(f, axis=0)
+    fb = f[best, np.arange(f.shape[1])]
+    dt = np.repeat(sub.dt, n_u)
+    fuel = (fb * dt).reshape(n_k, n_u)
+    gear = (best + 1).reshape(n_k, n_u)
+    gear = np.where(moving[:, None], gear, 0)
+    return fuel, gear, T_req
+
+
+def _transition(truck: Truck, fidelity: str, T_table, v0, x, ratio: float, w_pm: float, dt: float, iterations: int):
+    """(next gas specific volume, PM propshaft torque) for stroke ``x`` from ``v0`` (broadcast arrays)."""
+    ad = truck.accumulator
+    D = truck.pm_displacement_m3
+    xp, xm = np.maximum(x, 0.0), np.maximum(-x, 0.0)
+    engaged = (x != 0).astype(float)
+    soc0 = acc.soc_from_specific_volume(ad, v0)
+    dp0 = _dp(truck, v0, _temperature(fidelity, truck, v0, T_table), soc0)
+    q0 = pm.flow_out(truck.pm, D, xp, xm, w_pm, dp0, engaged)
+    v1 = v0 + dt * q0 / ad.gas_mass_kg
+    dp1 = dp0
+    for _ in range(iterations):
+        soc1 = acc.soc_from_specific_volume(ad, v1)
+        dp1 = _dp(truck, v1, _temperature(fidelity, truck, np.clip(v1, 1e-6, None), T_table), soc1)
+        q1 = pm.flow_out(truck.pm, D, xp, xm, w_pm, dp1, engaged)
+        v1 = v0 + dt * 0.5 * (q0 + q1) / ad.gas_mass_kg
+    T_sh = pm.shaft_torque(truck.pm, D, xp, xm, w_pm, 0.5 * (dp0 + dp1), engaged)
+    eta = truck.pm.box_efficiency
+    T_prop = np.where(T_sh >= 0, T_sh * ratio * eta, T_sh * ratio / eta)
+    return v1, T_prop
+
+
+def _stroke_for_demand(truck: Truck, fidelity: str, T_table, v0, T_demand: float, ratio: float, w_pm: float):
+    """Stroke in [-1, 1] whose propshaft torque at the state's pressure equals ``T_demand`` (Newton, clipped)."""
+    D = truck.pm_displacement_m3
+    d = D / (2 * np.pi)
+    eta = truck.pm.box_efficiency
+    T_sh = T_demand / (ratio * eta) if T_demand >= 0 else T_demand * eta / ratio
+    soc0 = acc.soc_from_specific_volume(truck.accumulator, v0)
+    dp = _dp(truck, v0, _temperature(fidelity, truck, v0, T_table), soc0)
+    n = truck.pm.group_speed_factor * w_pm
+    sigma2 = (n * d ** (1.0 / 3.0)) ** 2 / (2.0 * dp / truck.pm.density_kg_m3)
+    loss = truck.pm.C_v * truck.pm.viscosity_pa_s * n + truck.pm.C_f * dp
+    x = np.clip(T_sh / (d * dp), -1.0, 1.0)
+    for _ in range(6):
+        ax = np.abs(x)
+        g = d * (x * dp - loss - truck.pm.C_h * ax**3 * sigma2 * dp) - T_sh
+        dg = d * (dp - 3.0 * truck.pm.C_h * ax**2 * sigma2 * dp * np.sign(x))
+        x = np.clip(x - g / dg, -1.0, 1.0)
+    return np.where(T_demand == 0, 0.0, x)
+
+
+def _interp_finite(xq: np.ndarray, xg: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """Linear interpolation of J on grid xg at xq; inf where a neighbour is inf or xq is off the grid."""
+    out = np.full(xq.shape, np.inf)
+    inside = (xq >= xg[0] - 1e-12) & (xq <= xg[-1] + 1e-12) & np.isfinite(xq)
+    q = np.clip(xq[inside], xg[0], xg[-1])
+    i = np.clip(np.searchsorted(xg, q) - 1, 0, len(xg) - 2)
+    span = xg[i + 1] - xg[i]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(span > 0, (q - xg[i]) / np.where(span > 0, span, 1.0), 0.0)  # duplicate nodes: t = 0
+    a, b = J[i], J[i + 1]
+    with np.errstate(invalid="ignore"):
+        mix = (1 - t) * a + t * b
+    val = np.where(t <= 1e-12, a, np.where(t >= 1 - 1e-12, b, mix))
+    val = np.where(np.isfinite(a) & np.isfinite(b) | (t <= 1e-12) & np.isfinite(a) | (t >= 1 - 1e-12) & np.isfinite(b),
+                   val, np.inf)
+    out[inside] = val
+    return out
+
+
+@dataclass
+class DPSolution:
+    soc: np.ndarray  # (N+1,) SOC at the nodes (forward pass)
+    v: np.ndarray  # (N+1,) gas specific volume
+    T_pm: np.ndarray  # (N,) PM propshaft torque
+    x: np.ndarray  # (N,) stroke
+    gear: np.ndarray  # (N,) gear (0 stopped)
+    fuel_g: np.ndarray  # (N,) fuel per interval
+    cost_to_go0: float  # J_0 at the initial state from the backward pass [g]
+    total_cost: float  # fuel + terminal cost along the forward pass [g]
+    seconds: float
+
+
+def torque_grids(truck: Truck, cycle: Cycle, n_u: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """PM propshaft-torque grid per interval (N, n_u + 1) spanning full stroke at the pressure limit, with zero and
+    the interval's own demand included;
+    also the box ratio and PM speed per interval. Stopped or declutched intervals get the all-zero grid."""
+    dl = truck.driveline
+    w_prop = dl.propshaft_speed(cycle.v_mean)
+    ratio, _, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, w_prop, truck.pm_gear_ratio)
+    dp_max = truck.max_pressure_pa - truck.reservoir.pressure(truck.accumulator, 1.0)
+    D = truck.pm_displacement_m3
+    t_m = pm.shaft_torque(truck.pm, D, 1.0, 0.0, w_pm, dp_max)
+    t_p = pm.shaft_torque(truck.pm, D, 0.0, 1.0, w_pm, dp_max)
+    eta = truck.pm.box_efficiency
+    hi = np.maximum(t_m * ratio * eta, 0.0)
+    lo = np.minimum(t_p * ratio / eta, 0.0)
+    n_neg = (n_u - 1) // 2
+    n_pos = n_u - 1 - n_neg
+    frac_neg = np.linspace(1.0, 0.0, n_neg, endpoint=False)  # 1 .. 1/n_neg of the pumping limit
+    frac_pos = np.linspace(0.0, 1.0, n_pos + 1)[1:]  # 1/n_pos .. 1 of the motoring limit
+    grid = np.concatenate([lo[:, None] * frac_neg[None, :], np.zeros((len(lo), 1)),
+                           hi[:, None] * frac_pos[None, :]], axis=1)
+    # the stage's own demand, clipped to the PM's range: "the PM covers it all" (motoring) and "regeneration takes
+    # all the braking" are often optimal and a uniform grid would almost never contain them exactly
+    T_req = dl.propshaft_torque_demand(truck.wheel_force(cycle))
+    grid = np.concatenate([grid, np.clip(T_req, lo, hi)[:, None]], axis=1)
+    grid = np.sort(grid, axis=1)
+    active = (cycle.v_mean > 1e-3) & (ratio > 0)
+    grid[~active] = 0.0
+    return grid, ratio, w_pm
+
+
+def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
+             soc_final: float | None = None, options: DPOptions = DPOptions(), quiet: bool = True) -> DPSolution:
+    """Backward recursion and forward re-optimisation; see the module docstring."""
+    if fidelity not in ("isothermal", "adiabatic"):
+        raise ValueError(f"DP fidelity {fidelity!r}: this module solves the one-state models (isothermal, adiabatic)")
+    t0 = time.perf_counter()
+    soc_f = soc_initial if soc_final is None else soc_final
+    ad = truck.accumulator
+    N = cycle.n_intervals
+    v_full, v_empty = acc.soc_bounds_volume(ad)
+    T_table = None
+    if fidelity == "adiabatic":
+        vt = np.linspace(v_full * 0.98, v_empty * 1.02, 600)
+        T_table = (vt, acc.adiabatic_temperature(ad, truck.thermal, vt))
+    grid, ratio, w_pm = torque_grids(truck, cycle, options.torque_points)
+    x_grid = np.linspace(-1.0, 1.0, options.stroke_points)
+    T_req = truck.driveline.propshaft_torque_demand(truck.wheel_force(cycle))
+    fuel = np.empty_like(grid)
+    gear = np.empty(grid.shape, dtype=int)
+    chunk = 200
+    for s0 in range(0, N, chunk):
+        sl = slice(s0, min(s0 + chunk, N))
+        f, g, _ = _stage_engine_costs(truck, cycle, sl, grid[sl])
+        fuel[sl], gear[sl] = f, g
+    soc_g = np.linspace(0.0, 1.0, options.soc_points)
+    v_g = acc.specific_volume_from_soc(ad, soc_g)
+
+    def terminal(soc):
+        if options.terminal == "window":
+            return np.where(np.abs(soc - soc_f) <= options.window + 1e-12, 0.0, np.inf)
+        return 1e3 * options.alpha_kg * (soc - soc_f) ** 2
+
+    def step_costs(k, v0, J_next):
+        """(cost matrix over (states, strokes), next-state volumes, PM torques) at interval k."""
+        if ratio[k] > 0 and np.any(grid[k] != 0):
+            x_dem = _stroke_for_demand(truck, fidelity, T_table, v0, T_req[k], ratio[k], w_pm[k])
+            xs = np.concatenate([np.broadcast_to(x_grid[None, :], (len(v0), len(x_grid))), x_dem[:, None]], axis=1)
+            v1, T = _transition(truck, fidelity, T_table, v0[:, None], xs, ratio[k], w_pm[k], cycle.dt[k],
+                                options.fixed_point_iterations)
+            f = _interp_finite(T.ravel(), grid[k], fuel[k]).reshape(T.shape)
+        else:  # stopped or PM declutched: only x = 0
+            v1 = np.full((len(v0), 1), np.nan)
+            v1[:, 0] = v0
+            T = np.zeros_like(v1)
+            f = np.full(v1.shape, fuel[k, 0])
+        soc1 = acc.soc_from_specific_volume(ad, v1)
+        T1 = _temperature(fidelity, truck, np.nan_to_num(v1, nan=v_empty), T_table)
+        p1 = gas.pressure(T1, np.nan_to_num(v1, nan=v_empty))
+        ok = np.isfinite(v1) & (p1 <= truck.max_pressure_pa)
+        Jn = _interp_finite(np.where(ok, soc1, np.nan).ravel(), soc_g, J_next).reshape(soc1.shape)
+        return f + Jn, v1, T, (xs if ratio[k] > 0 and np.any(grid[k] != 0) else np.zeros_like(v1))
+
+    J = np.empty((N + 1, options.soc_points))
+    J[N] = terminal(soc_g)
+    report = max(N // 10, 1)
+    for k in range(N - 1, -1, -1):
+        C = step_costs(k, v_g, J[k + 1])[0]
+        J[k] = C.min(axis=1)
+        if not quiet and (N - k) % report == 0:
+            print(f"  dp backward: stage {N - k}/{N}")
+    if not np.isfinite(_interp_finite(np.array([soc_initial]), soc_g, J[0])[0]):
+        from hhv_nlp.ocp.ipopt import SolverFailure
+
+        raise SolverFailure("dynamic programming", "infeasible_terminal_condition", solver="DP")
+    # forward pass at the exact state
+    v = np.empty(N + 1)
+    v[0] = acc.specific_volume_from_soc(ad, soc_initial)
+    T_pm = np.zeros(N)
+    xs = np.zeros(N)
+    gears = np.zeros(N, dtype=int)
+    fuel_k = np.zeros(N)
+    for k in range(N):
+        C, v1, T, x_used = step_costs(k, np.array([v[k]]), J[k + 1])
+        j = int(np.argmin(C[0]))
+        if not np.isfinite(C[0, j]):
+            from hhv_nlp.ocp.ipopt import SolverFailure
+
+            raise SolverFailure("dynamic programming (forward pass)", f"no_feasible_control_at_stage_{k}", solver="DP")
+        v[k + 1] = v1[0, j]
+        T_pm[k] = T[0, j]
+        xs[k] = x_used[0, j] if C.shape[1] > 1 else 0.0
+        jj = int(np.argmin(np.abs(grid[k] - T_pm[k])))
+        gears[k] = gear[k, jj]
+        fuel_k[k] = float(_interp_finite(np.array([T_pm[k]]), grid[k], fuel[k])[0])
+    soc = acc.soc_from_specific_volume(ad, v)
+    total = float(fuel_k.sum() + terminal(np.array([soc[-1]]))[0])
+    J0 = float(_interp_finite(np.array([soc_initial]), soc_g, J[0])[0])
+    return DPSolution(soc, v, T_pm, xs, gears, fuel_k, J0, total, time.perf_counter() - t0)
+
+
+def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, problem_name: str, options: DPOptions,
+               soc_final_target: float, sweep: list | None = None):
+    """Results in the common schema: engine points for the DP's gear and the engine's share of the demand."""
+    import pandas as pd
+
+    from hhv_nlp.results import Results
+    from hhv_nlp.simulate import _design_dict, base_summary, timeseries_frame
+
+    dl = truck.driveline
+    F = truck.wheel_force(cycle)
+    T_req = dl.propshaft_torque_demand(F)
+    T_eng = T_req - sol.T_pm
+    w_e_all, T_e_all, T_max_all, _ = engine_points_all_gears(truck, cycle, T_eng)
+    N = cycle.n_intervals
+    g_idx = np.maximum(sol.gear, 1) - 1
+    w_e, T_e = w_e_all[g_idx, np.arange(N)], np.minimum(T_e_all[g_idx, np.arange(N)], T_max_all[g_idx, np.arange(N)])
+    ratio, pm_gear, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, dl.propshaft_speed(cycle.v_mean),
+                                            truck.pm_gear_ratio)
+    T_sh = np.where(sol.T_pm >= 0, sol.T_pm / np.maximum(ratio, 1e-9) / truck.pm.box_efficiency,
+                    sol.T_pm * truck.pm.box_efficiency / np.maximum(ratio, 1e-9))
+    T_sh = np.where(ratio > 0, T_sh, 0.0)
+    T_w_pm = transmit(sol.T_pm, dl.final_drive_ratio, dl.final_drive_efficiency)
+    T_w_req = F * dl.wheel_radius_m
+    brake = np.maximum(-(T_w_req - np.minimum(T_w_pm, 0.0)) * cycle.v_mean / dl.wheel_radius_m, 0.0) * (T_w_req < 0)
+    v = sol.v[:-1]
+    if fidelity == "adiabatic":
+        T_gas = acc.adiabatic_temperature(truck.accumulator, truck.thermal, v)
+    else:
+        T_gas = np.full(N, truck.thermal.ambient_temperature_k)
+    soc = sol.soc[:-1]
+    ts = timeseries_frame(cycle, gears=sol.gear, w_e=w_e, T_e=T_e, fuel_rate=sol.fuel_g / cycle.dt,
+                          brake_power=brake, pm_speed_rad_s=np.where(sol.x != 0, w_pm, 0.0), pm_torque_nm=T_sh,
+                          pm_displacement_fraction=sol.x, pm_gear=pm_gear,
+                          accumulator_pressure_pa=gas.pressure(T_gas, v),
+                          reservoir_pressure_pa=truck.reservoir.pressure(truck.accumulator, soc),
+                          gas_temperature_k=T_gas, gas_specific_volume_m3_kg=v, soc=soc)
+    fuel_kg = float(sol.fuel_g.sum()) / 1e3
+    summary = base_summary(truck, cycle, fuel_kg)
+    pm_power = T_sh * w_pm
+    e_engine = float(np.sum(w_e * T_e * cycle.dt))
+    summary.update({
+        "design": _design_dict(truck), "accumulator_fidelity": fidelity, "controller": "dynamic programming",
+        "soc_initial": float(sol.soc[0]), "soc_final": float(sol.soc[-1]), "soc_final_target": soc_final_target,
+        "soc_min": float(sol.soc.min()), "soc_max": float(sol.soc.max()),
+        "max_accumulator_pressure_bar": float(np.max(ts.accumulator_pressure_pa)) / 1e5,
+        "braking_energy_kj": float(np.sum(np.maximum(-F * cycle.v_mean, 0) * cycle.dt)) / 1e3,
+        "friction_brake_energy_kj": float(np.sum(brake * cycle.dt)) / 1e3,
+        # hydraulic energy pumped into the gas: fluid volume in times the pressure difference
+        "regenerated_energy_kj": float(np.sum(np.maximum((sol.v[:-1] - sol.v[1:]) * truck.accumulator.gas_mass_kg,
+                                                         0.0) * (ts.accumulator_pressure_pa
+                                                                 - ts.reservoir_pressure_pa))) / 1e3,
+        "pm_motoring_energy_kj": float(np.sum(np.maximum(pm_power, 0) * cycle.dt)) / 1e3,
+        "pm_pumping_energy_kj": float(np.sum(np.maximum(-pm_power, 0) * cycle.dt)) / 1e3,
+        "engine_energy_kj": e_engine / 1e3,
+        "mean_bsfc_g_kwh": fuel_kg * 1e3 / (e_engine / 3.6e6) if e_engine > 0 else float("inf"),
+        "shifts": int(np.sum(np.diff(sol.gear[sol.gear > 0]) != 0)),
+        "terminal_cost_g": sol.total_cost - float(sol.fuel_g.sum()),
+        "cost_to_go_estimate_g": sol.cost_to_go0,
+        "grid": {"soc_points": options.soc_points, "stroke_points": options.stroke_points,
+                 "torque_points": options.torque_points, "terminal": options.terminal, "alpha_kg": options.alpha_kg,
+                 "window": options.window},
+        "solver": {"name": "dynamic programming", "status": "ok", "iterations": cycle.n_intervals,
+                   "build_seconds": 0.0, "solve_seconds": sol.seconds},
+    })
+    extra = {}
+    if sweep:
+        summary["grid_sweep"] = sweep
+        extra["grid_sweep"] = pd.DataFrame(sweep)
+    return Results("dp", problem_name, summary, ts, extra)

@@ -1,0 +1,114 @@
+"""Dynamic programming: brute-force enumeration on a tiny problem, grid convergence, infeasible terminal demand."""
+
+import copy
+
+import numpy as np
+import pytest
+
+import hhv_nlp.dp as D
+from hhv_nlp.cli import main
+from hhv_nlp.cycles import Cycle, load_cycle
+from hhv_nlp.models import accumulator as acc
+from hhv_nlp.models.powertrain import build_truck
+from hhv_nlp.ocp.ipopt import SolverFailure
+
+
+@pytest.fixture(scope="module")
+def truck(fmtv_vehicle):
+    return build_truck(copy.deepcopy(fmtv_vehicle), fmtv_vehicle["design"])
+
+
+def tiny_cycle():
+    return Cycle("tiny", np.arange(7.0), np.array([0, 1, 2, 3, 2.5, 1, 0.0]), np.zeros(7), np.full(7, "secondary"))
+
+
+def brute_force(truck, cycle, opts, soc0, soc_f):
+    """Every control sequence (stroke grid plus the demand-matching stroke) at the exact states."""
+    grid, ratio, w_pm = D.torque_grids(truck, cycle, opts.torque_points)
+    fuel, _, T_req = D._stage_engine_costs(truck, cycle, slice(0, cycle.n_intervals), grid)
+    x_grid = np.linspace(-1, 1, opts.stroke_points)
+    v_full, v_empty = acc.soc_bounds_volume(truck.accumulator)
+    best = np.inf
+
+    def rec(k, v, cost):
+        nonlocal best
+        if k == cycle.n_intervals:
+            soc = float(acc.soc_from_specific_volume(truck.accumulator, v))
+            best = min(best, cost + 1e3 * opts.alpha_kg * (soc - soc_f) ** 2)
+            return
+        if ratio[k] > 0 and np.any(grid[k] != 0):
+            xd = float(D._stroke_for_demand(truck, "isothermal", None, np.array([v]), T_req[k], ratio[k], w_pm[k])[0])
+            strokes = list(x_grid) + [xd]
+        else:
+            strokes = [0.0]
+        for x in strokes:
+            if x == 0.0:
+                v1, T = v, 0.0
+            else:
+                v1a, Ta = D._transition(truck, "isothermal", None, np.array([v]), np.array([x]), ratio[k], w_pm[k],
+                                        cycle.dt[k], opts.fixed_point_iterations)
+                v1, T = float(v1a[0]), float(Ta[0])
+            if not v_full <= v1 <= v_empty:
+                continue
+            f = float(D._interp_finite(np.array([T]), grid[k], fuel[k])[0])
+            if np.isfinite(f):
+                rec(k + 1, v1, cost + f)
+
+    rec(0, float(acc.specific_volume_from_soc(truck.accumulator, soc0)), 0.0)
+    return best
+
+
+def test_dp_matches_brute_force_enumeration(truck):
+    c = tiny_cycle()
+    opts = D.DPOptions(soc_points=1601, stroke_points=5, torque_points=41, alpha_kg=0.5)
+    sol = D.solve_dp(truck, c, "isothermal", 0.5, 0.5, opts)
+    bf = brute_force(truck, c, opts, 0.5, 0.5)
+    assert np.isfinite(bf)
+    # the forward pass applies real controls at exact states: it can never beat the enumeration...
+    assert sol.total_cost >= bf - 1e-9
+    # ...and with a fine state grid it finds it (interpolation error only)
+    assert sol.total_cost == pytest.approx(bf, rel=2e-3)
+    assert sol.cost_to_go0 == pytest.approx(sol.total_cost, rel=2e-3)
+    assert np.any(sol.x != 0)  # the PM is used: the test is not trivial
+
+
+def test_dp_grid_convergence_and_beats_rules(truck):
+    c0 = load_cycle("fmtv")
+    n = 250
+    c = Cycle("part", c0.time_s[: n + 1], c0.speed_mps[: n + 1], c0.grade_rad[: n + 1], c0.segment[: n + 1])
+    costs = [D.solve_dp(truck, c, "isothermal", 0.3, 0.3, D.DPOptions(soc_points=m, stroke_points=21)).total_cost
+             for m in (41, 161)]
+    fine = D.solve_dp(truck, c, "isothermal", 0.3, 0.3, D.DPOptions(soc_points=641, stroke_points=21))
+    assert abs(fine.total_cost - costs[1]) <= abs(costs[1] - costs[0]) + 1e-6
+    assert fine.cost_to_go0 == pytest.approx(fine.total_cost, rel=5e-3)
+    from hhv_nlp.simulate import simulate_hybrid
+
+    rules = simulate_hybrid(truck, c, "isothermal", 0.3).summary
+    assert fine.total_cost < rules["charge_neutral_fuel_kg"] * 1e3
+    assert 0.0 <= fine.soc.min() and fine.soc.max() <= 1.0
+
+
+def test_unreachable_final_soc_is_reported(truck):
+    c = tiny_cycle()
+    with pytest.raises(SolverFailure, match="infeasible_terminal_condition"):
+        D.solve_dp(truck, c, "isothermal", 0.0, 1.0, D.DPOptions(soc_points=101, stroke_points=5, terminal="window",
+                                                                 window=0.01))
+
+
+def test_cli_dp_unreachable_window_exit_1(tmp_path, capsys):
+    (tmp_path / "c.csv").write_text("time_s,speed_mps\n0,0\n1,1\n2,2\n3,1\n4,0\n")
+    prob = tmp_path / "d.yaml"
+    prob.write_text("name: d\ntask: dp\npowertrain: hybrid\ncycle: c.csv\nmodel:\n  accumulator: isothermal\n"
+                    "soc:\n  initial: 0.0\n  final: 1.0\nsolver:\n  terminal: window\n  soc_points: 51\n"
+                    "  stroke_points: 5\n")
+    assert main(["solve", str(prob), "--out", str(tmp_path / "out"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "DP status infeasible_terminal_condition" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_dp_rejects_thermal_until_two_state_grid_exists(tmp_path, capsys):
+    prob = tmp_path / "d.yaml"
+    prob.write_text("name: d\ntask: dp\npowertrain: hybrid\nmodel:\n  accumulator: thermal\n")
+    assert main(["solve", str(prob)]) == 2
+    assert "model.accumulator" in capsys.readouterr().err
