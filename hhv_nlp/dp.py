@@ -45,7 +45,7 @@ from hhv_nlp.simulate import engine_points_all_gears, gear_feasibility
 class DPOptions:
     soc_points: int = 201
     stroke_points: int = 41  # PM displacement-fraction grid on [-1, 1] (odd: includes 0)
-    torque_points: int = 161  # fine PM-torque grid per stage for the engine-cost table
+    torque_points: int = 121  # fine PM-torque grid per stage for the engine-cost table
     terminal: str = "penalty"  # penalty | window
     alpha_kg: float = 50.0  # kg of fuel per unit SOC^2
     window: float = 0.01
@@ -87,8 +87,8 @@ def _stage_engine_costs(truck: Truck, cycle: Cycle, k_slice: slice, T_pm_grid: n
 
     w_e, T_e, T_max, w_in = engine_points_all_gears(truck, _C, T_eng)
     ok = gear_feasibility(truck, w_e, T_e, T_max, w_in)
-    f = truck.engine.fuel_rate(w_e, np.minimum(T_e, T_max), truck.engine_scale)
-    f = np.where(ok, f, np.inf)
+    f = np.full(w_e.shape, np.inf)
+    f[ok] = truck.engine.fuel_rate(w_e[ok], T_e[ok], truck.engine_scale)  # only where the gear can deliver
     best = np.argmin(f, axis=0)
     fb = f[best, np.arange(f.shape[1])]
     dt = np.repeat(sub.dt, n_u)

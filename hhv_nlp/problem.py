@@ -295,7 +295,7 @@ CASE_SPEC = {
 DP_SPEC = {
     "soc_points": Field("int", 201, lo=3, hi=5001),
     "stroke_points": Field("int", 41, lo=3, hi=1001),
-    "torque_points": Field("int", 161, lo=5, hi=5001),
+    "torque_points": Field("int", 121, lo=5, hi=5001),
     "terminal": Field("str", "penalty", choices=("penalty", "window")),
     "alpha_kg": Field("number", 50.0, lo=0.0),
     "window": Field("number", 0.01, lo=0.0, hi=1.0),

@@ -33,6 +33,16 @@ class SmoothTable:
         self.lower = [float(g[0]) for g in self.grids]
         self.upper = [float(g[-1]) for g in self.grids]
         self.fun = ca.interpolant(name, "bspline", self.grids, values.ravel(order="F"))
+        self._mapped: dict[int, ca.Function] = {}
+
+    def _map(self, n: int) -> ca.Function:
+        # Function.map evaluates a batch about 3x faster than calling the function on a matrix
+        f = self._mapped.get(n)
+        if f is None:
+            if len(self._mapped) > 64:
+                self._mapped.clear()
+            f = self._mapped[n] = self.fun.map(n)
+        return f
 
     def __call__(self, *args):
         if len(args) != len(self.grids):
@@ -44,5 +54,6 @@ class SmoothTable:
         shape = arrs[0].shape
         if arrs[0].size == 0:
             return np.zeros(shape)
-        out = np.asarray(self.fun(np.vstack([a.reshape(1, -1) for a in arrs]))).reshape(shape)
+        flat = np.vstack([a.reshape(1, -1) for a in arrs])
+        out = np.asarray(self._map(flat.shape[1])(flat)).reshape(shape)
         return float(out) if shape == () else out
