@@ -47,6 +47,8 @@ def run_problem(problem, quiet: bool = False):
                               problem.controller, problem.name, quiet=quiet)
         return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
     if problem.task == "dp":
+        from dataclasses import replace
+
         from hhv_nlp.dp import DPOptions, dp_results, solve_dp
 
         o = problem.solver
@@ -58,7 +60,7 @@ def run_problem(problem, quiet: bool = False):
             sweep = []
             for n in o["sweep_soc_points"]:
                 s_ = solve_dp(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f,
-                              DPOptions(int(n), *list(opts.__dict__.values())[1:]), quiet=True)
+                              replace(opts, soc_points=int(n)), quiet=True)
                 row = {"soc_points": int(n), "fuel_g": float(s_.fuel_g.sum()), "total_cost_g": s_.total_cost,
                        "soc_final": float(s_.soc[-1]), "seconds": s_.seconds}
                 sweep.append(row)

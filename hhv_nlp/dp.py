@@ -79,13 +79,8 @@ def _stage_engine_costs(truck: Truck, cycle: Cycle, k_slice: slice, T_pm_grid: n
     moving = sub.v_mean > 1e-3
     # replicate each interval n_u times and evaluate all gears at once
     T_eng = (T_req[:, None] - T_pm_grid).ravel()
-    v_rep = np.repeat(sub.v_mean, n_u)
-    a_rep = np.repeat(sub.accel, n_u)
-
-    class _C:  # the minimal cycle interface engine_points_all_gears needs
-        v_mean, accel, n_intervals = v_rep, a_rep, len(v_rep)
-
-    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, _C, T_eng)
+    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, np.repeat(sub.v_mean, n_u), np.repeat(sub.accel, n_u),
+                                                    T_eng)
     ok = gear_feasibility(truck, w_e, T_e, T_max, w_in)
     f = np.full(w_e.shape, np.inf)
     f[ok] = truck.engine.fuel_rate(w_e[ok], T_e[ok], truck.engine_scale)  # only where the gear can deliver
@@ -304,7 +299,7 @@ def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, probl
     F = truck.wheel_force(cycle)
     T_req = dl.propshaft_torque_demand(F)
     T_eng = T_req - sol.T_pm
-    w_e_all, T_e_all, T_max_all, _ = engine_points_all_gears(truck, cycle, T_eng)
+    w_e_all, T_e_all, T_max_all, _ = engine_points_all_gears(truck, cycle.v_mean, cycle.accel, T_eng)
     N = cycle.n_intervals
     g_idx = np.maximum(sol.gear, 1) - 1
     w_e, T_e = w_e_all[g_idx, np.arange(N)], np.minimum(T_e_all[g_idx, np.arange(N)], T_max_all[g_idx, np.arange(N)])

@@ -20,14 +20,15 @@ from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.results import Results
 
 
-def engine_points_all_gears(truck: Truck, cycle: Cycle, T_prop: np.ndarray):
-    """Engine speed, torque, full-load torque and turbine speed for every gear (G, N) at propshaft torque
-    ``T_prop`` (N,) delivered by the engine path (negative demands are met by brakes: engine delivers 0)."""
+def engine_points_all_gears(truck: Truck, v_mean: np.ndarray, accel: np.ndarray, T_prop: np.ndarray):
+    """Engine speed, torque, full-load torque and turbine speed for every gear (G, N) at interval mean speeds
+    ``v_mean`` and accelerations ``accel`` (N,), for propshaft torque ``T_prop`` (N,) delivered by the engine path
+    (negative demands are met by brakes: the engine delivers 0)."""
     dl = truck.driveline
     G = dl.n_gears
     gears = np.arange(1, G + 1)[:, None]
-    v = np.broadcast_to(cycle.v_mean, (G, cycle.n_intervals))
-    a = np.broadcast_to(cycle.accel, (G, cycle.n_intervals))
+    v = np.broadcast_to(v_mean, (G, len(v_mean)))
+    a = np.broadcast_to(accel, (G, len(v_mean)))
     w_e, T_e, _ = dl.engine_operating_point(v, a, np.maximum(T_prop, 0.0)[None, :], gears,
                                             truck.engine.idle_speed_rad_s, truck.accessory_power_w)
     w_in = dl.propshaft_speed(v) * dl.ratio(gears)
@@ -61,7 +62,7 @@ def engine_part(truck: Truck, cycle: Cycle, T_prop_engine: np.ndarray) -> Engine
     """Gears by the stock schedule and the engine operating point for the propshaft torque the engine must
     deliver (negative values: the engine delivers nothing, brakes or the PM absorb the rest)."""
     N = cycle.n_intervals
-    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, cycle, T_prop_engine)
+    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, cycle.v_mean, cycle.accel, T_prop_engine)
     feasible = gear_feasibility(truck, w_e, T_e, T_max, w_in)
     moving = cycle.v_mean > 1e-3
     pedal = np.where(T_max > 0, np.maximum(T_e, 0.0) / np.maximum(T_max, 1e-6), 2.0)
@@ -363,8 +364,6 @@ def charge_neutral_correction(summary: dict, stored_drop_j: float, regen_kj: flo
     eta = min(max(eta, 0.3), 1.0)
     extra_g = stored_drop_j / 3.6e6 * bsfc / eta
     fuel_kg = summary["fuel_kg"] + extra_g / 1e3
-    dist = summary["distance_km"] * 1e3
     mpg = summary["fuel_economy_mpg"] * summary["fuel_kg"] / fuel_kg if fuel_kg > 0 else float("inf")
-    del dist
     return {"stored_exergy_change_kj": -stored_drop_j / 1e3, "charge_neutral_fuel_kg": fuel_kg,
             "charge_neutral_fuel_economy_mpg": mpg, "charge_correction_pumping_efficiency": eta}
