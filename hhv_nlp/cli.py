@@ -158,6 +158,34 @@ def cmd_cycle(args) -> int:
     return EXIT_OK
 
 
+def cmd_compare(args) -> int:
+    import tempfile
+
+    from hhv_nlp.compare import comparison_figures, comparison_table, load_for_compare
+
+    runs = load_for_compare(args.folders)
+    table = comparison_table(runs)
+    with __import__("pandas").option_context("display.width", 200, "display.max_columns", 30):
+        cols = ["run", "controller", "fuel_kg", "fuel_economy_mpg", "charge_neutral_mpg", "soc_final",
+                "regenerated_energy_kj", "pm_energy_kj", "engine_mean_bsfc_g_kwh", "gear_agreement_percent",
+                "rms_soc_difference", "solve_seconds"]
+        print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    if args.out:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+        table.to_csv(tmp / "comparison.csv", index=False, float_format="%.6g")
+        comparison_figures(runs, tmp)
+        import os
+        import shutil
+
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+        print(f"comparison written to {out}/")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hhv-nlp", description="Design and power-management optimisation of "
                                 "hydraulic hybrid trucks (CasADi/IPOPT).")
@@ -175,6 +203,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("cycle")
     c.add_argument("--plot", help="write a PNG figure to this path")
     c.set_defaults(func=cmd_cycle)
+    k = sub.add_parser("compare", help="compare two or more results folders (table and overlay figures)")
+    k.add_argument("folders", nargs="+")
+    k.add_argument("--out", help="folder for comparison.csv and the overlay figures")
+    k.set_defaults(func=cmd_compare)
     return p
 
 
