@@ -92,10 +92,17 @@ class Driveline:
         moving = v > 1e-3
         # converter: engine speed from the explicit inverse; below idle the engine idles; the pump never turns
         # slower than the turbine allows at the table's last speed ratio (efficiency SR * TR stays <= 1)
-        w_conv = np.maximum(np.maximum(self.converter.engine_speed(w_t, T_t), idle_speed_rad_s),
-                            w_t / self.converter.max_speed_ratio)
-        sr = np.clip(w_t / w_conv, 0.0, self.converter.max_speed_ratio)
-        T_pump = T_t / self.converter.torque_ratio_at(sr)
+        # (evaluated only where the converter is open: the tables are the expensive part)
+        conv = ~locked
+        w_conv = np.ones_like(w_t)
+        T_pump = np.zeros_like(w_t)
+        if conv.any():
+            wt_c, Tt_c = w_t[conv], T_t[conv]
+            w_c = np.maximum(np.maximum(self.converter.engine_speed(wt_c, Tt_c), idle_speed_rad_s),
+                             wt_c / self.converter.max_speed_ratio)
+            sr = np.clip(wt_c / w_c, 0.0, self.converter.max_speed_ratio)
+            w_conv[conv] = w_c
+            T_pump[conv] = Tt_c / self.converter.torque_ratio_at(sr)
         alpha_e = self.propshaft_speed(a) * i_g
         w_e = np.where(locked, w_t, w_conv)
         T_e = np.where(locked, T_t + self.engine_inertia_kg_m2 * alpha_e, T_pump)
