@@ -221,6 +221,14 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
         sl = slice(s0, min(s0 + chunk, N))
         f, g, _ = _stage_engine_costs(truck, cycle, sl, grid[sl])
         fuel[sl], gear[sl] = f, g
+    stuck = np.nonzero(np.isinf(fuel).all(axis=1))[0]
+    if len(stuck):
+        from hhv_nlp.ocp.ipopt import SolverFailure
+
+        k = int(stuck[0])
+        raise SolverFailure(f"dynamic programming ({len(stuck)} intervals, the first at t = {cycle.time_s[k]:g} s, "
+                            f"{cycle.v_mean[k]:.1f} m/s, {cycle.accel[k]:.2f} m/s^2)", "cycle_not_followable",
+                            solver="DP")
     soc_g = np.linspace(0.0, 1.0, options.soc_points)
     v_g = acc.specific_volume_from_soc(ad, soc_g)
 

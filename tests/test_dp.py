@@ -112,3 +112,10 @@ def test_dp_rejects_thermal_until_two_state_grid_exists(tmp_path, capsys):
     prob.write_text("name: d\ntask: dp\npowertrain: hybrid\nmodel:\n  accumulator: thermal\n")
     assert main(["solve", str(prob)]) == 2
     assert "model.accumulator" in capsys.readouterr().err
+
+
+def test_cycle_the_truck_cannot_follow_is_reported(truck):
+    c = Cycle("steep", np.arange(5.0), np.array([0.0, 3.0, 8.0, 14.0, 20.0]), np.zeros(5), np.full(5, "default"))
+    with pytest.raises(SolverFailure, match="cycle_not_followable") as exc:
+        D.solve_dp(truck, c, "isothermal", 0.5, 0.5, D.DPOptions(soc_points=21, stroke_points=5))
+    assert "the first at t = " in str(exc.value)

@@ -25,6 +25,8 @@ STATUS_MEANING = {
     "User_Requested_Stop": "stopped by request",
     "infeasible_terminal_condition": "no control sequence on the grids reaches the demanded final SOC from the "
                                      "initial state on this cycle (widen the window, or ask for a reachable SOC)",
+    "cycle_not_followable": "some interval demands more tractive force than the engine in any gear plus the PM at "
+                            "full stroke and the pressure limit can give: the truck cannot follow this cycle",
     "target_speed_not_reached": "the truck does not reach the target speed within the time limit",
 }
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
