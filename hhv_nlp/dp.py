@@ -36,7 +36,7 @@ from hhv_nlp.cycles import Cycle
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import gas
 from hhv_nlp.models import pump_motor as pm
-from hhv_nlp.models.driveline import transmit
+from hhv_nlp.models.driveline import required_input, transmit
 from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.simulate import engine_points_all_gears, gear_feasibility
 
@@ -65,8 +65,8 @@ def _temperature(fidelity: str, truck: Truck, v: np.ndarray, T_table) -> np.ndar
     return np.interp(v, T_table[0], T_table[1])
 
 
-def _dp(truck: Truck, v, T, soc):
-    return gas.pressure(T, v) - truck.reservoir.pressure(truck.accumulator, soc)
+def _dp(truck: Truck, fidelity: str, T_table, v):
+    return truck.pressure_difference(v, _temperature(fidelity, truck, v, T_table))
 
 
 def _stage_engine_costs(truck: Truck, cycle: Cycle, k_slice: slice, T_pm_grid: np.ndarray):
@@ -99,40 +99,22 @@ def _transition(truck: Truck, fidelity: str, T_table, v0, x, ratio: float, w_pm:
     D = truck.pm_displacement_m3
     xp, xm = np.maximum(x, 0.0), np.maximum(-x, 0.0)
     engaged = (x != 0).astype(float)
-    soc0 = acc.soc_from_specific_volume(ad, v0)
-    dp0 = _dp(truck, v0, _temperature(fidelity, truck, v0, T_table), soc0)
+    dp0 = _dp(truck, fidelity, T_table, v0)
     q0 = pm.flow_out(truck.pm, D, xp, xm, w_pm, dp0, engaged)
     v1 = v0 + dt * q0 / ad.gas_mass_kg
     dp1 = dp0
     for _ in range(iterations):
-        soc1 = acc.soc_from_specific_volume(ad, v1)
-        dp1 = _dp(truck, v1, _temperature(fidelity, truck, np.clip(v1, 1e-6, None), T_table), soc1)
+        dp1 = truck.pressure_difference(v1, _temperature(fidelity, truck, np.clip(v1, 1e-6, None), T_table))
         q1 = pm.flow_out(truck.pm, D, xp, xm, w_pm, dp1, engaged)
         v1 = v0 + dt * 0.5 * (q0 + q1) / ad.gas_mass_kg
     T_sh = pm.shaft_torque(truck.pm, D, xp, xm, w_pm, 0.5 * (dp0 + dp1), engaged)
-    eta = truck.pm.box_efficiency
-    T_prop = np.where(T_sh >= 0, T_sh * ratio * eta, T_sh * ratio / eta)
-    return v1, T_prop
+    return v1, transmit(T_sh, ratio, truck.pm.box_efficiency)
 
 
 def _stroke_for_demand(truck: Truck, fidelity: str, T_table, v0, T_demand: float, ratio: float, w_pm: float):
-    """Stroke in [-1, 1] whose propshaft torque at the state's pressure equals ``T_demand`` (Newton, clipped)."""
-    D = truck.pm_displacement_m3
-    d = D / (2 * np.pi)
-    eta = truck.pm.box_efficiency
-    T_sh = T_demand / (ratio * eta) if T_demand >= 0 else T_demand * eta / ratio
-    soc0 = acc.soc_from_specific_volume(truck.accumulator, v0)
-    dp = _dp(truck, v0, _temperature(fidelity, truck, v0, T_table), soc0)
-    n = truck.pm.group_speed_factor * w_pm
-    sigma2 = (n * d ** (1.0 / 3.0)) ** 2 / (2.0 * dp / truck.pm.density_kg_m3)
-    loss = truck.pm.C_v * truck.pm.viscosity_pa_s * n + truck.pm.C_f * dp
-    x = np.clip(T_sh / (d * dp), -1.0, 1.0)
-    for _ in range(6):
-        ax = np.abs(x)
-        g = d * (x * dp - loss - truck.pm.C_h * ax**3 * sigma2 * dp) - T_sh
-        dg = d * (dp - 3.0 * truck.pm.C_h * ax**2 * sigma2 * dp * np.sign(x))
-        x = np.clip(x - g / dg, -1.0, 1.0)
-    return np.where(T_demand == 0, 0.0, x)
+    """Stroke in [-1, 1] whose propshaft torque at the state's pressure equals ``T_demand`` (clipped)."""
+    T_sh = required_input(T_demand, ratio, truck.pm.box_efficiency)
+    return pm.stroke_for_torque(truck.pm, truck.pm_displacement_m3, T_sh, w_pm, _dp(truck, fidelity, T_table, v0))
 
 
 def _interp_finite(xq: np.ndarray, xg: np.ndarray, J: np.ndarray) -> np.ndarray:
@@ -313,9 +295,7 @@ def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, probl
     w_e, T_e = w_e_all[g_idx, np.arange(N)], np.minimum(T_e_all[g_idx, np.arange(N)], T_max_all[g_idx, np.arange(N)])
     ratio, pm_gear, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, dl.propshaft_speed(cycle.v_mean),
                                             truck.pm_gear_ratio)
-    T_sh = np.where(sol.T_pm >= 0, sol.T_pm / np.maximum(ratio, 1e-9) / truck.pm.box_efficiency,
-                    sol.T_pm * truck.pm.box_efficiency / np.maximum(ratio, 1e-9))
-    T_sh = np.where(ratio > 0, T_sh, 0.0)
+    T_sh = np.where(ratio > 0, required_input(sol.T_pm, np.maximum(ratio, 1e-9), truck.pm.box_efficiency), 0.0)
     T_w_pm = transmit(sol.T_pm, dl.final_drive_ratio, dl.final_drive_efficiency)
     T_w_req = F * dl.wheel_radius_m
     brake = np.maximum(-(T_w_req - np.minimum(T_w_pm, 0.0)) * cycle.v_mean / dl.wheel_radius_m, 0.0) * (T_w_req < 0)

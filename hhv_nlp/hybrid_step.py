@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from hhv_nlp.models import accumulator as acc
-from hhv_nlp.models import gas
 from hhv_nlp.models import pump_motor as pm
+from hhv_nlp.models.driveline import required_input, transmit
 from hhv_nlp.models.powertrain import Truck
 
 
@@ -24,44 +24,25 @@ class HydraulicState:
 
 
 def delta_p(truck: Truck, s: HydraulicState) -> tuple[float, float, float]:
-    """(accumulator pressure, reservoir pressure, pressure difference) [Pa]."""
-    p_a = float(gas.pressure(s.T, s.v))
-    soc = float(acc.soc_from_specific_volume(truck.accumulator, s.v))
-    p_r = float(truck.reservoir.pressure(truck.accumulator, soc))
+    """(accumulator pressure, reservoir pressure, pressure difference floored at 1 bar) [Pa]."""
+    p_a, p_r = (float(z) for z in truck.accumulator_pressures(s.v, s.T))
     return p_a, p_r, max(p_a - p_r, 1e5)
 
 
 def shaft_to_prop(truck: Truck, T_shaft: float, ratio: float) -> float:
-    eta = truck.pm.box_efficiency
-    return T_shaft * ratio * eta if T_shaft >= 0 else T_shaft * ratio / eta
+    """PM shaft torque to propshaft torque through the box (direction aware)."""
+    return float(transmit(T_shaft, ratio, truck.pm.box_efficiency))
 
 
 def prop_to_shaft(truck: Truck, T_prop: float, ratio: float) -> float:
-    eta = truck.pm.box_efficiency
-    return T_prop / (ratio * eta) if T_prop >= 0 else T_prop * eta / ratio
+    """Propshaft torque request to PM shaft torque through the box (direction aware)."""
+    return float(required_input(T_prop, ratio, truck.pm.box_efficiency))
 
 
 def displacement_for_torque(truck: Truck, T_shaft: float, w: float, dp: float) -> tuple[float, float]:
-    """(x_plus, x_minus) in [0, 1] that give shaft torque ``T_shaft`` at (w, dp); saturates at full stroke.
-
-    The torque is a monotone cubic in x on [0, 1]; Newton from the loss-free guess converges in a few steps.
-    """
-    D = truck.pm_displacement_m3
-    plus = T_shaft > 0
-    x = min(abs(T_shaft) / (D / (2 * 3.141592653589793) * dp), 1.0)
-    for _ in range(30):
-        xp, xm = (x, 0.0) if plus else (0.0, x)
-        f = float(pm.shaft_torque(truck.pm, D, xp, xm, w, dp)) - T_shaft
-        h = 1e-6
-        xp2, xm2 = (x + h, 0.0) if plus else (0.0, x + h)
-        df = (float(pm.shaft_torque(truck.pm, D, xp2, xm2, w, dp)) - T_shaft - f) / h
-        step = f / df
-        x_new = min(max(x - step, 0.0), 1.0)
-        if abs(x_new - x) < 1e-12:
-            x = x_new
-            break
-        x = x_new
-    return (x, 0.0) if plus else (0.0, x)
+    """(x_plus, x_minus) in [0, 1] that give shaft torque ``T_shaft`` at (w, dp); saturates at full stroke."""
+    x = float(pm.stroke_for_torque(truck.pm, truck.pm_displacement_m3, T_shaft, w, dp))
+    return (max(x, 0.0), max(-x, 0.0))
 
 
 def _rates(truck: Truck, fidelity: str, s: HydraulicState, xp: float, xm: float, w: float) -> tuple[float, float]:

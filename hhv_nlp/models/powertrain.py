@@ -66,6 +66,20 @@ class Truck:
                                    drag_coeff=self.drag_coefficient, frontal_area_m2=self.frontal_area_m2,
                                    air_density_kg_m3=self.air_density_kg_m3)
 
+    def accumulator_pressures(self, v, T):
+        """(gas pressure, reservoir pressure) [Pa] at gas specific volume ``v`` and temperature ``T``; their
+        difference is what the pump/motor works against."""
+        from hhv_nlp.models import accumulator as acc
+        from hhv_nlp.models import gas
+
+        soc = acc.soc_from_specific_volume(self.accumulator, v)
+        return gas.pressure(T, v), self.reservoir.pressure(self.accumulator, soc)
+
+    def pressure_difference(self, v, T):
+        """Accumulator minus reservoir pressure [Pa] (symbolic or numeric)."""
+        p_a, p_r = self.accumulator_pressures(v, T)
+        return p_a - p_r
+
     def fuel_economy_mpg(self, fuel_kg: float, distance_m: float) -> float:
         gallons = fuel_kg / self.fuel_density_kg_l / US_GALLON_L
         return (distance_m / MILE_M) / gallons if gallons > 0 else float("inf")

@@ -81,6 +81,30 @@ def shaft_torque(p: PumpMotorParams, D, x_plus, x_minus, w, dp, engaged=1.0):
                 - p.C_h * ax**3 * sigma**2 * dp)
 
 
+def stroke_for_torque(p: PumpMotorParams, D, T_shaft, w, dp, iterations: int = 30):
+    """Signed stroke x in [-1, 1] whose shaft torque (engaged unit) is ``T_shaft`` [N m] at (w, dp), numeric.
+
+    The torque is a monotone cubic in x on each side of zero; Newton with the analytic derivative from the
+    loss-free guess, clipped to full stroke (where the request is beyond the unit, it saturates). Broadcasts.
+    """
+    d = D / TWO_PI
+    n = p.group_speed_factor * np.asarray(w, float)
+    sigma2 = (n * d ** (1.0 / 3.0)) ** 2 / (2.0 * np.maximum(dp, 1.0) / p.density_kg_m3)
+    loss = p.C_v * p.viscosity_pa_s * n + p.C_f * dp
+    T_shaft = np.asarray(T_shaft, float)
+    x = np.clip(T_shaft / (d * dp), -1.0, 1.0)
+    for _ in range(iterations):
+        ax = np.abs(x)
+        g = d * (x * dp - loss - p.C_h * ax**3 * sigma2 * dp) - T_shaft
+        dg = d * (dp - 3.0 * p.C_h * ax**2 * sigma2 * dp * np.sign(x))
+        x_new = np.clip(x - g / dg, -1.0, 1.0)
+        done = np.all(np.abs(x_new - x) < 1e-13)
+        x = x_new
+        if done:
+            break
+    return np.where(T_shaft == 0, 0.0, x)
+
+
 def flow_out(p: PumpMotorParams, D, x_plus, x_minus, w, dp, engaged=1.0):
     """Flow drawn from the high-pressure side [m^3/s] (positive motoring, negative pumping)."""
     d, _, jet, _ = _groups(p, D, w, dp)

@@ -80,8 +80,7 @@ def accumulator_rates(truck: Truck, fidelity: str, vg, T, q):
 
 
 def delta_p(truck: Truck, vg, T):
-    soc = acc.soc_from_specific_volume(truck.accumulator, vg)
-    return gas.pressure(T, vg) - truck.reservoir.pressure(truck.accumulator, soc)
+    return truck.pressure_difference(vg, T)
 
 
 def box_ratio_at(truck: Truck, v: float) -> float:
