@@ -70,6 +70,16 @@ def run_problem(problem, quiet: bool = False):
         sol = solve_dp(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f, opts, quiet)
         res = dp_results(truck, problem.cycle, sol, problem.accumulator_fidelity, problem.name, opts, soc_f, sweep)
         return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
+    if problem.task == "benchmark":
+        from hhv_nlp.ocp.benchmark import BenchmarkOptions, benchmark_results, solve_benchmark
+
+        o = problem.solver
+        soc_f = problem.soc_final if problem.soc_final is not None else problem.soc_initial
+        opts = BenchmarkOptions(**o)
+        sol = solve_benchmark(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f, opts,
+                              quiet)
+        res = benchmark_results(truck, problem.cycle, sol, problem.accumulator_fidelity, problem.name, opts, soc_f)
+        return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
     if problem.task in ("acceleration", "gradeability"):
         from hhv_nlp.ocp.performance import run_performance_task
 

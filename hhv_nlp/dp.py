@@ -191,8 +191,7 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
     v_full, v_empty = acc.soc_bounds_volume(ad)
     T_table = None
     if fidelity == "adiabatic":
-        vt = np.linspace(v_full * 0.98, v_empty * 1.02, 600)
-        T_table = (vt, acc.adiabatic_temperature(ad, truck.thermal, vt))
+        T_table = acc.isentrope_nodes(ad, truck.thermal)
     grid, ratio, w_pm = torque_grids(truck, cycle, options.torque_points)
     x_grid = np.linspace(-1.0, 1.0, options.stroke_points)
     T_req = truck.driveline.propshaft_torque_demand(truck.wheel_force(cycle))
@@ -279,58 +278,18 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
 
 def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, problem_name: str, options: DPOptions,
                soc_final_target: float, sweep: list | None = None):
-    """Results in the common schema: engine points for the DP's gear and the engine's share of the demand."""
+    """Results in the common schema (``hhv_nlp/pm_results.py``) with the DP's grid and sweep."""
     import pandas as pd
 
-    from hhv_nlp.results import Results
-    from hhv_nlp.simulate import _design_dict, base_summary, timeseries_frame
+    from hhv_nlp.pm_results import power_management_results
 
-    dl = truck.driveline
-    F = truck.wheel_force(cycle)
-    T_req = dl.propshaft_torque_demand(F)
-    T_eng = T_req - sol.T_pm
-    w_e_all, T_e_all, T_max_all, _ = engine_points_all_gears(truck, cycle.v_mean, cycle.accel, T_eng)
-    N = cycle.n_intervals
-    g_idx = np.maximum(sol.gear, 1) - 1
-    w_e, T_e = w_e_all[g_idx, np.arange(N)], np.minimum(T_e_all[g_idx, np.arange(N)], T_max_all[g_idx, np.arange(N)])
-    ratio, pm_gear, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, dl.propshaft_speed(cycle.v_mean),
-                                            truck.pm_gear_ratio)
-    T_sh = np.where(ratio > 0, required_input(sol.T_pm, np.maximum(ratio, 1e-9), truck.pm.box_efficiency), 0.0)
-    T_w_pm = transmit(sol.T_pm, dl.final_drive_ratio, dl.final_drive_efficiency)
-    T_w_req = F * dl.wheel_radius_m
-    brake = np.maximum(-(T_w_req - np.minimum(T_w_pm, 0.0)) * cycle.v_mean / dl.wheel_radius_m, 0.0) * (T_w_req < 0)
-    v = sol.v[:-1]
+    v = sol.v
     if fidelity == "adiabatic":
         T_gas = acc.adiabatic_temperature(truck.accumulator, truck.thermal, v)
     else:
-        T_gas = np.full(N, truck.thermal.ambient_temperature_k)
-    soc = sol.soc[:-1]
-    ts = timeseries_frame(cycle, gears=sol.gear, w_e=w_e, T_e=T_e, fuel_rate=sol.fuel_g / cycle.dt,
-                          brake_power=brake, pm_speed_rad_s=np.where(sol.x != 0, w_pm, 0.0), pm_torque_nm=T_sh,
-                          pm_displacement_fraction=sol.x, pm_gear=pm_gear,
-                          accumulator_pressure_pa=gas.pressure(T_gas, v),
-                          reservoir_pressure_pa=truck.reservoir.pressure(truck.accumulator, soc),
-                          gas_temperature_k=T_gas, gas_specific_volume_m3_kg=v, soc=soc)
-    fuel_kg = float(sol.fuel_g.sum()) / 1e3
-    summary = base_summary(truck, cycle, fuel_kg)
-    pm_power = T_sh * w_pm
-    e_engine = float(np.sum(w_e * T_e * cycle.dt))
-    summary.update({
-        "design": _design_dict(truck), "accumulator_fidelity": fidelity, "controller": "dynamic programming",
-        "soc_initial": float(sol.soc[0]), "soc_final": float(sol.soc[-1]), "soc_final_target": soc_final_target,
-        "soc_min": float(sol.soc.min()), "soc_max": float(sol.soc.max()),
-        "max_accumulator_pressure_bar": float(np.max(ts.accumulator_pressure_pa)) / 1e5,
-        "braking_energy_kj": float(np.sum(np.maximum(-F * cycle.v_mean, 0) * cycle.dt)) / 1e3,
-        "friction_brake_energy_kj": float(np.sum(brake * cycle.dt)) / 1e3,
-        # hydraulic energy pumped into the gas: fluid volume in times the pressure difference
-        "regenerated_energy_kj": float(np.sum(np.maximum((sol.v[:-1] - sol.v[1:]) * truck.accumulator.gas_mass_kg,
-                                                         0.0) * (ts.accumulator_pressure_pa
-                                                                 - ts.reservoir_pressure_pa))) / 1e3,
-        "pm_motoring_energy_kj": float(np.sum(np.maximum(pm_power, 0) * cycle.dt)) / 1e3,
-        "pm_pumping_energy_kj": float(np.sum(np.maximum(-pm_power, 0) * cycle.dt)) / 1e3,
-        "engine_energy_kj": e_engine / 1e3,
-        "mean_bsfc_g_kwh": fuel_kg * 1e3 / (e_engine / 3.6e6) if e_engine > 0 else float("inf"),
-        "shifts": int(np.sum(np.diff(sol.gear[sol.gear > 0]) != 0)),
+        T_gas = np.full(len(v), truck.thermal.ambient_temperature_k)
+    summary = {
+        "controller": "dynamic programming",
         "terminal_cost_g": sol.total_cost - float(sol.fuel_g.sum()),
         "cost_to_go_estimate_g": sol.cost_to_go0,
         "grid": {"soc_points": options.soc_points, "stroke_points": options.stroke_points,
@@ -338,9 +297,10 @@ def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, probl
                  "window": options.window},
         "solver": {"name": "dynamic programming", "status": "ok", "iterations": cycle.n_intervals,
                    "build_seconds": 0.0, "solve_seconds": sol.seconds},
-    })
+    }
     extra = {}
     if sweep:
         summary["grid_sweep"] = sweep
         extra["grid_sweep"] = pd.DataFrame(sweep)
-    return Results("dp", problem_name, summary, ts, extra)
+    return power_management_results(truck, cycle, "dp", problem_name, fidelity, sol.soc, v, T_gas, sol.T_pm, sol.x,
+                                    sol.x != 0, sol.gear, sol.fuel_g, soc_final_target, summary, extra)

@@ -97,7 +97,7 @@ VEHICLE_SPEC: dict[str, Any] = {
     "design": DESIGN_SPEC,
 }
 
-TASKS = ("simulate", "acceleration", "gradeability", "dp")
+TASKS = ("simulate", "acceleration", "gradeability", "dp", "benchmark")
 CONTROLLERS = ("stock", "baseline_rules")
 
 PROBLEM_SPEC: dict[str, Any] = {
@@ -301,6 +301,16 @@ DP_SPEC = {
     "window": Field("number", 0.01, lo=0.0, hi=1.0),
     "sweep_soc_points": Field("numbers", None, lo=3, hi=5001),
 }
+BENCHMARK_SPEC = {
+    "transcription": Field("str", "trapezoidal", choices=("trapezoidal", "hermite_simpson")),
+    "terminal": Field("str", "penalty", choices=("penalty", "window")),
+    "alpha_kg": Field("number", 50.0, lo=0.0),
+    "window": Field("number", 0.01, lo=0.0, hi=1.0),
+    "max_iter": Field("int", 3000, lo=1),
+    "tol": Field("number", 1e-6, lo=1e-12, hi=1.0),
+    "rounding_passes": Field("int", 4, lo=1, hi=50),
+    "relaxed_only": Field("bool", False),
+}
 GRADEABILITY_SPEC = {
     "grades_percent": Field("numbers", [2.0, 3.0], lo=0.0, hi=40.0, min_length=1),
     "min_speeds_mph": Field("numbers", [55.0, 45.0], lo=0.0, hi=100.0, min_length=1),
@@ -333,6 +343,11 @@ def _solver_options(p: dict, design: dict, src: str) -> dict:
         if len(o["grades_percent"]) != len(o["min_speeds_mph"]):
             raise ProblemError(f"{src}: key 'solver.min_speeds_mph': expected one limit per grade "
                                f"({len(o['grades_percent'])}), got {len(o['min_speeds_mph'])}")
+        return o
+    if p["task"] == "benchmark":
+        o = validate(raw, BENCHMARK_SPEC, src, "solver.")
+        if p["powertrain"] != "hybrid":
+            raise ProblemError(f"{src}: key 'powertrain': task benchmark optimises the hybrid's power split (hybrid)")
         return o
     if p["task"] == "dp":
         o = validate(raw, DP_SPEC, src, "solver.")

@@ -105,6 +105,30 @@ def adiabatic_temperature(d: AccumulatorDesign, th: AccumulatorThermal, v, itera
     return T if T.shape else float(T)
 
 
+@lru_cache(maxsize=16)
+def isentrope_nodes(d: AccumulatorDesign, th: AccumulatorThermal, n: int = 600) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes (v [m^3/kg], T [K]) of :func:`adiabatic_temperature` over the SOC range with 2 % margin each side.
+
+    The DP interpolates them linearly and the NLPs through :func:`isentrope_table`; both stay within 1e-4 K of
+    the Newton solution (tests/test_accumulator.py), so the two solvers see the same ``adiabatic`` model.
+    """
+    v_full, v_empty = soc_bounds_volume(d)
+    v = np.linspace(v_full * 0.98, v_empty * 1.02, n)
+    v.setflags(write=False)
+    T = adiabatic_temperature(d, th, v)
+    T.setflags(write=False)
+    return v, T
+
+
+@lru_cache(maxsize=16)
+def isentrope_table(d: AccumulatorDesign, th: AccumulatorThermal):
+    """Smooth T(v) on the isentrope through the precharge state, usable symbolically (CasADi)."""
+    from hhv_nlp.models.tables import SmoothTable
+
+    v, T = isentrope_nodes(d, th)
+    return SmoothTable("isentrope_T_of_v", [v], T)
+
+
 def rhs(d: AccumulatorDesign, th: AccumulatorThermal, v, T, flow_out_m3_s):
     """Right-hand sides (dv/dt [m^3/kg/s], dT/dt [K/s]) of eqs. (2) and (1) for the ``thermal`` fidelity."""
     dv = flow_out_m3_s / d.gas_mass_kg

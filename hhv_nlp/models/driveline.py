@@ -17,6 +17,8 @@ import numpy as np
 from hhv_nlp.models import mathops as mo
 from hhv_nlp.models.torque_converter import TorqueConverter
 
+CONVERTER_FLOOR_EPS = 2.0  # [rad/s] rounding of the converter's engine-speed floors (idle, last speed ratio)
+
 
 def transmit(T_in, ratio, eta):
     """Output torque [N m] of a gear stage for input torque ``T_in``, direction aware (continuous, kinked at 0)."""
@@ -84,33 +86,44 @@ class Driveline:
         """
         v, a, T_out, gear = np.broadcast_arrays(np.asarray(v, float), np.asarray(a, float),
                                                 np.asarray(T_out, float), np.asarray(gear))
-        i_g = self.ratio(gear)
-        eta_g = self.efficiency(gear)
-        w_t = self.propshaft_speed(v) * i_g
-        T_t = np.maximum(T_out, 0.0) / (i_g * eta_g)
-        locked = ~np.isin(gear, self.converter_gears)
+        w_e = np.empty(v.shape)
+        T_e = np.empty(v.shape)
+        # one gear at a time: the converter tables (the expensive part) are evaluated only where it is open
+        for g in np.unique(gear):
+            m = gear == g
+            w_e[m], T_e[m] = self.engine_point_in_gear(self.propshaft_speed(v[m]), self.propshaft_speed(a[m]),
+                                                       np.maximum(T_out[m], 0.0), int(g), idle_speed_rad_s, 0.0)
         moving = v > 1e-3
-        # converter: engine speed from the explicit inverse; below idle the engine idles; the pump never turns
-        # slower than the turbine allows at the table's last speed ratio (efficiency SR * TR stays <= 1)
-        # (evaluated only where the converter is open: the tables are the expensive part)
-        conv = ~locked
-        w_conv = np.ones_like(w_t)
-        T_pump = np.zeros_like(w_t)
-        if conv.any():
-            wt_c, Tt_c = w_t[conv], T_t[conv]
-            w_c = np.maximum(np.maximum(self.converter.engine_speed(wt_c, Tt_c), idle_speed_rad_s),
-                             wt_c / self.converter.max_speed_ratio)
-            sr = np.clip(wt_c / w_c, 0.0, self.converter.max_speed_ratio)
-            w_conv[conv] = w_c
-            T_pump[conv] = Tt_c / self.converter.torque_ratio_at(sr)
-        alpha_e = self.propshaft_speed(a) * i_g
-        w_e = np.where(locked, w_t, w_conv)
-        T_e = np.where(locked, T_t + self.engine_inertia_kg_m2 * alpha_e, T_pump)
+        locked = ~np.isin(gear, self.converter_gears)
         w_e = np.where(moving, w_e, idle_speed_rad_s)
         T_e = np.where(moving, T_e, 0.0)
         T_e = T_e + accessory_power_w / np.maximum(w_e, 1.0)
         return w_e, T_e, locked & moving
 
+
+    def engine_point_in_gear(self, w_prop, alpha_prop, T_out, gear: int, idle_speed_rad_s, accessory_power_w):
+        """Engine speed [rad/s] and brake torque [N m] in one gear while moving, symbolic or numeric.
+
+        ``w_prop``, ``alpha_prop``: propshaft speed [rad/s] and angular acceleration [rad/s^2]; ``T_out`` >= 0 the
+        torque at the transmission output [N m]. In a converter gear the engine speed follows the converter's
+        explicit inverse, floored at idle and at the table's last speed ratio (efficiency SR * TR stays <= 1);
+        converter creep surplus at idle is neglected. In a locked gear the engine speed is the turbine speed and
+        the engine also accelerates its own inertia. Accessories add ``accessory_power_w`` / w_e.
+        """
+        i_g = self.gear_ratios[gear - 1]
+        w_t = w_prop * i_g
+        T_t = T_out / (i_g * self.gear_efficiencies[gear - 1])
+        if gear in self.converter_gears:
+            tc = self.converter
+            # floors rounded over CONVERTER_FLOOR_EPS (C-infinity for the NLPs; at most eps/2 above the kinked max)
+            w_e = mo.smooth_max(mo.smooth_max(tc.engine_speed(w_t, T_t), idle_speed_rad_s, CONVERTER_FLOOR_EPS),
+                                w_t / tc.max_speed_ratio, CONVERTER_FLOOR_EPS)
+            sr = mo.fmin(mo.fmax(w_t / w_e, 0.0), tc.max_speed_ratio)
+            T_e = T_t / tc.torque_ratio_at(sr)
+        else:
+            w_e = w_t
+            T_e = T_t + self.engine_inertia_kg_m2 * alpha_prop * i_g
+        return w_e, T_e + accessory_power_w / mo.fmax(w_e, 1.0)
 
 # ----------------------------------------------------------------------------------------------------------
 # Forward (engine-to-wheel) relations, symbolic or numeric: used by the performance NLPs and the forward

@@ -75,7 +75,8 @@ class TorqueConverter:
     def engine_speed(self, w_t, T_t):
         """Engine (pump) speed [rad/s] needed to deliver ``T_t`` > 0 at turbine speed ``w_t``."""
         sr = self.speed_ratio_from_turbine(w_t, T_t)
-        return self.capacity_factor_at(sr) * mo.sqrt(mo.fmax(T_t, 0.0) / self.torque_ratio_at(sr))
+        # floored like SR: sqrt has an infinite slope at 0; the floor (1e-6 N m) is far below any idle-speed torque
+        return self.capacity_factor_at(sr) * mo.sqrt(mo.fmax(T_t, 1e-6) / self.torque_ratio_at(sr))
 
     def pump_torque(self, w_e, sr):
         """Pump torque [N m] absorbed at engine speed ``w_e`` and speed ratio ``sr`` (forward direction)."""

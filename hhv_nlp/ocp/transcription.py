@@ -43,3 +43,21 @@ def collocation_defects(f: Callable, X, U, span, method: str = "trapezoidal", U_
         else:
             raise ValueError(f"unknown transcription {method!r}; expected one of {METHODS}")
     return ca.vertcat(*defects)
+
+
+def interval_defect(f: Callable, x0, x1, h, method: str = "trapezoidal"):
+    """Defect of one interval of length ``h`` with the control held, and the quadrature mean of an output.
+
+    ``f(x) -> (dx/dt, aux)``: the right-hand side and any quantity to average over the interval (e.g. the PM's
+    pressure difference, so its torque is taken at the interval's mean pressure). Trapezoidal weights (1, 1)/2;
+    Hermite-Simpson weights (1, 4, 1)/6 with the Hermite midpoint state x_m = (x0 + x1)/2 + h/8 (f0 - f1).
+    Returns (defect, mean of aux).
+    """
+    f0, a0 = f(x0)
+    f1, a1 = f(x1)
+    if method == "trapezoidal":
+        return x1 - x0 - h / 2 * (f0 + f1), 0.5 * (a0 + a1)
+    if method == "hermite_simpson":
+        fm, am = f(0.5 * (x0 + x1) + h / 8 * (f0 - f1))
+        return x1 - x0 - h / 6 * (f0 + 4 * fm + f1), (a0 + 4 * am + a1) / 6
+    raise ValueError(f"unknown transcription {method!r}; expected one of {METHODS}")

@@ -1,0 +1,486 @@
+"""Optimal power management as a direct-collocation NLP for IPOPT (task ``benchmark``; paper §8, DESIGN §4.2).
+
+The same optimal-control problem as the DP (``hhv_nlp/dp.py``), on the same model and time grid: the cycle
+prescribes speed and grade, so per interval k the propshaft demand T_req,k is known, and the decisions are the PM
+stroke, the clutch of the PM, the gear and the friction brake. States at the nodes: SOC (all fidelities) and the
+gas temperature (``thermal``).
+
+Decision variables of interval k (torques in kN m, so every variable is O(1)):
+
+    x+, x- in [0, 1]      stroke parts (x = x+ - x-)
+    e in [0, 1]           PM clutch; x+ + x- <= e. Engaged (e = 1) the unit pays its friction and leakage
+                          (terms in e in eqs. 4-9), declutched (e = 0, x = 0) it has no loss: the DP's model
+    T_pm                  PM torque at the propshaft; T_pm <= r eta T_sh and T_pm <= r T_sh / eta. The box's
+                          direction-aware loss is min(r eta T, r T / eta), a concave function, so its hypograph is
+                          convex and the NLP stays smooth; slack would only act as a brake, never optimal
+    b >= 0                friction brake (propshaft torque absorbed)
+    w_g in [0, 1], T_g >= 0   weight and engine-path propshaft torque of gear g (partial outer convexification);
+                          sum_g w_g = 1 and sum_g w_g T_g + T_pm - b = T_req; the engine limits of gear g hold on
+                          its own torque T_g, so they are plain constraints, not vanishing ones
+
+Fuel of the interval: dt sum_g w_g mdot_g(T_g). Gears infeasible whatever the engine delivers (engine below idle in
+a locked gear, above high idle, or over full load with its own inertia and accessories alone) are fixed at w_g = 0.
+
+Integer decisions, in four steps:
+
+1. relaxed: gears and clutch continuous. It is the per-interval convex hull of the integer problem (time sharing
+   inside an interval), so its cost is a lower bound, reported as ``relaxed_cost_g`` (up to local optimality);
+2. clutch continuation: the losses weighted by |x| / (|x| + eps) instead of the clutch variable, eps = 0.3, 0.1,
+   0.03, 0.01 (``clutch_smoothing``). The relaxation prices a clutch engaged a fraction of the interval at that
+   fraction of its losses and spreads thin strokes over many intervals; the continuation turns the fixed cost of
+   engagement on gradually, so the strokes concentrate where the PM pays for its losses;
+3. clutch rounded (engaged where |x| > the last eps, and wherever the engine alone cannot follow the cycle), gears
+   still relaxed; then each interval's best gear at the solved PM torque, from the model (the DP's own rule);
+4. integer solves with gears and clutch fixed, repeated while the best gear at the new PM torque, or a clutch that
+   can open (zero stroke), changes anything (``rounding_passes``); the best integer solution is returned.
+
+Dynamics through :func:`hhv_nlp.ocp.transcription.interval_defect` (control held over the interval):
+trapezoidal, which is the DP's step rule (flows at both nodes, PM torque at the mean pressure difference), or
+Hermite-Simpson. Cost: fuel + alpha (SOC_N - SOC_f)^2, or a hard final window, as in the DP.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from hhv_nlp.cycles import Cycle
+from hhv_nlp.models import accumulator as acc
+from hhv_nlp.models import gas
+from hhv_nlp.models import pump_motor as pm
+from hhv_nlp.models.powertrain import Truck
+from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure, ipopt_options
+from hhv_nlp.ocp.transcription import METHODS, interval_defect
+from hhv_nlp.simulate import engine_points_all_gears, gear_feasibility
+
+KNM = 1e3  # torque scale of the decision variables [N m]
+I_XP, I_XM, I_E, I_TPM, I_B = range(5)
+P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE = range(8)
+
+
+@dataclass(frozen=True)
+class BenchmarkOptions:
+    transcription: str = "trapezoidal"  # trapezoidal | hermite_simpson
+    terminal: str = "penalty"  # penalty | window
+    alpha_kg: float = 50.0
+    window: float = 0.01
+    tol: float = 1e-6
+    rounding_passes: int = 8
+    max_iter: int = 3000
+    clutch_smoothing: tuple[float, ...] = (0.3, 0.1, 0.03, 0.01)
+    relaxed_only: bool = False
+
+
+@dataclass
+class BenchmarkSolution:
+    soc: np.ndarray  # (N+1,) SOC at the nodes
+    v: np.ndarray  # (N+1,) gas specific volume
+    T_gas: np.ndarray  # (N+1,) gas temperature
+    T_pm: np.ndarray  # (N,) PM propshaft torque [N m]
+    x: np.ndarray  # (N,) signed stroke
+    engaged: np.ndarray  # (N,) clutch (0/1)
+    gear: np.ndarray  # (N,) gear (0 stopped)
+    fuel_g: np.ndarray  # (N,) fuel per interval
+    total_cost: float  # fuel + terminal cost of the integer solution [g]
+    relaxed_cost: float  # the same for the relaxed problem [g]
+    relaxed_fuel_g: float
+    rounding_passes: int
+    iterations: int
+    build_seconds: float
+    solve_seconds: float
+    status: str
+
+
+class BenchmarkNLP:
+    """The transcribed problem for one truck, cycle and fidelity; solve with :meth:`solve`."""
+
+    def __init__(self, truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
+                 soc_final: float | None = None, options: BenchmarkOptions = BenchmarkOptions()):
+        if options.transcription not in METHODS:
+            raise ValueError(f"unknown transcription {options.transcription!r}; expected one of {METHODS}")
+        if fidelity not in acc.FIDELITIES:
+            raise ValueError(f"unknown accumulator fidelity {fidelity!r}; expected one of {acc.FIDELITIES}")
+        t0 = time.perf_counter()
+        self.truck, self.cycle, self.fidelity, self.options = truck, cycle, fidelity, options
+        self.soc_initial = soc_initial
+        self.soc_final = soc_initial if soc_final is None else soc_final
+        self.G = truck.driveline.n_gears
+        self.nz = 5 + 2 * self.G
+        self.nx = 2 if fidelity == "thermal" else 1
+        self._parameters()
+        self._build()
+        self.build_seconds = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ data per interval
+    def _parameters(self) -> None:
+        truck, cycle = self.truck, self.cycle
+        dl, eng = truck.driveline, truck.engine
+        N = cycle.n_intervals
+        T_req = dl.propshaft_torque_demand(truck.wheel_force(cycle))
+        w_prop = dl.propshaft_speed(cycle.v_mean)
+        ratio, _, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, w_prop, truck.pm_gear_ratio)
+        moving = cycle.v_mean > 1e-3
+        # gears excluded whatever the engine delivers: infeasible at zero engine-path torque (speed limits; in the
+        # governor range the engine's own inertia and accessories alone can exceed the full-load torque)
+        w_e, T_e, T_max, w_in = engine_points_all_gears(truck, cycle.v_mean, cycle.accel, np.zeros(N))
+        gears = np.arange(1, self.G + 1)[:, None]
+        locked = ~np.isin(gears, dl.converter_gears)
+        allowed = gear_feasibility(truck, w_e, T_e, T_max, w_in) & moving[None, :]
+        # In a locked gear the engine torque is affine in the gear's torque, T_e = T_g / (i eta) + c, and c < 0
+        # while the engine's own inertia decelerates. Below T_e = 0 the fuel is that at zero torque (the map is
+        # clamped there, a kink); a lower bound T_g >= -c i eta with the brake taking the surplus gives the same
+        # fuel and keeps the NLP smooth.
+        i_eta = (np.asarray(dl.gear_ratios) * np.asarray(dl.gear_efficiencies))[:, None]
+        self.Tg_min = np.where(locked & allowed, np.maximum(-T_e, 0.0) * i_eta, 0.0) / KNM
+        idle_fuel = eng.fuel_rate(eng.idle_speed_rad_s, truck.accessory_power_w / eng.idle_speed_rad_s,
+                                  truck.engine_scale)
+        P = np.zeros((8 + self.G, N))
+        P[P_DT] = cycle.dt
+        P[P_TREQ] = np.where(moving, T_req, 0.0) / KNM
+        P[P_WPROP] = w_prop
+        P[P_APROP] = dl.propshaft_speed(cycle.accel)
+        P[P_RATIO] = np.where(moving, ratio, 0.0)
+        P[P_WPM] = w_pm
+        P[P_MOVING] = moving
+        P[P_FIDLE] = idle_fuel
+        P[8:] = allowed
+        self.P, self.T_req, self.ratio, self.w_pm = P, T_req, P[P_RATIO], w_pm
+        self.moving, self.allowed = moving, allowed
+        # intervals where the engine alone cannot follow the cycle in any gear: the PM must be engaged
+        w_e, T_e, T_max, w_in = engine_points_all_gears(truck, cycle.v_mean, cycle.accel, T_req)
+        self.needs_pm = (moving & ~gear_feasibility(truck, w_e, T_e, T_max, w_in).any(axis=0)).astype(float)
+        if not np.all(allowed.any(axis=0) | ~moving):
+            k = int(np.nonzero(~allowed.any(axis=0) & moving)[0][0])
+            raise SolverFailure(f"benchmark NLP (interval at t = {cycle.time_s[k]:g} s, no gear within the "
+                                "engine's speed range)", "cycle_not_followable")
+
+    # ------------------------------------------------------------------ model of one interval
+    def _node(self, s):
+        """(gas specific volume, temperature, pressure difference, gas pressure) at node state ``s``."""
+        truck, ad = self.truck, self.truck.accumulator
+        v = acc.specific_volume_from_soc(ad, s[0])
+        if self.fidelity == "isothermal":
+            T = truck.thermal.ambient_temperature_k + 0.0 * v
+        elif self.fidelity == "adiabatic":
+            T = acc.isentrope_table(ad, truck.thermal)(v)
+        else:
+            T = s[1] * truck.thermal.ambient_temperature_k
+        return v, T, truck.pressure_difference(v, T), gas.pressure(T, v)
+
+    def _rhs(self, s, xp, xm, e, w_pm):
+        """(d state/dt, pressure difference) with the stroke held."""
+        truck, ad = self.truck, self.truck.accumulator
+        v, T, dp, _ = self._node(s)
+        q = pm.flow_out(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm, dp, e)
+        dsoc = -q / ad.fluid_volume_m3
+        if self.fidelity != "thermal":
+            return dsoc, dp
+        _, dT = acc.rhs(ad, truck.thermal, v, T, q)
+        return ca.vertcat(dsoc, dT / truck.thermal.ambient_temperature_k), dp
+
+    def _interval_function(self) -> ca.Function:
+        truck, dl, eng = self.truck, self.truck.driveline, self.truck.engine
+        G, nx = self.G, self.nx
+        s0, s1 = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx)
+        z, p = ca.SX.sym("z", self.nz), ca.SX.sym("p", 8 + G)
+        xp, xm, e_var, Tpm, b = z[I_XP], z[I_XM], z[I_E], z[I_TPM], z[I_B]
+        # clutch continuation: with smooth = 1 the losses are weighted by |x| / (|x| + eps) instead of the clutch
+        # variable, a fixed cost rounded over eps that becomes the on/off clutch as eps -> 0
+        eps, smooth = ca.SX.sym("eps"), ca.SX.sym("smooth")
+        ax = xp + xm
+        e = smooth * ax / (ax + eps) + (1 - smooth) * e_var
+        w, Tg = z[5:5 + G], z[5 + G:]
+        dt, w_pm, ratio, moving = p[P_DT], p[P_WPM], p[P_RATIO], p[P_MOVING]
+        defect, dp_mean = interval_defect(lambda s: self._rhs(s, xp, xm, e, w_pm), s0, s1, dt,
+                                          self.options.transcription)
+        T_sh = pm.shaft_torque(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm, dp_mean, e)
+        eta = truck.pm.box_efficiency
+        fuel_rates, limits = [], []
+        for g in range(1, G + 1):
+            w_e, T_e = dl.engine_point_in_gear(p[P_WPROP], p[P_APROP], Tg[g - 1] * KNM, g,
+                                               eng.idle_speed_rad_s, truck.accessory_power_w)
+            fuel_rates.append(eng.fuel_rate(w_e, T_e, truck.engine_scale))
+            allowed = p[8 + g - 1]
+            limits.append(allowed * (T_e - eng.max_torque(w_e, truck.engine_scale)) / KNM)
+            if g in dl.converter_gears:
+                limits.append(allowed * (w_e - eng.high_idle_speed_rad_s) / 100.0)
+        fuel = moving * dt * ca.dot(w, ca.vertcat(*fuel_rates)) + (1 - moving) * dt * p[P_FIDLE]
+        eq = ca.vertcat(defect, moving * (ca.dot(w, Tg) + Tpm - b - p[P_TREQ]), ca.sum1(w) - moving)
+        _, _, _, p_gas1 = self._node(s1)
+        ineq = ca.vertcat(Tpm - ratio * eta * T_sh / KNM, Tpm - ratio * T_sh / eta / KNM, xp + xm - e_var,
+                          (p_gas1 - truck.max_pressure_pa) / 1e7, *limits)
+        self.n_eq, self.n_ineq = eq.shape[0], ineq.shape[0]
+        return ca.Function("interval", [s0, s1, z, p, eps, smooth], [fuel, eq, ineq],
+                           ["s0", "s1", "z", "p", "eps", "smooth"], ["fuel", "eq", "ineq"])
+
+    def _build(self) -> None:
+        N, nx, nz = self.cycle.n_intervals, self.nx, self.nz
+        F = self._interval_function()
+        # One SX graph with the interval data folded in as constants: gears the speed excludes, stopped intervals
+        # and the declutched box drop out of the derivatives, and IPOPT's callbacks run as flat SX code
+        # (about 10x faster than a mapped MX call for this problem).
+        S = ca.SX.sym("S", nx, N + 1)
+        Z = ca.SX.sym("Z", nz, N)
+        eps, smooth = ca.SX.sym("eps"), ca.SX.sym("smooth")
+        fuel, eq, ineq = F.map(N)(S[:, :-1], S[:, 1:], Z, ca.DM(self.P), eps, smooth)
+        J = ca.sum2(fuel)
+        if self.options.terminal == "penalty":
+            J = J + KNM * self.options.alpha_kg * (S[0, N] - self.soc_final) ** 2
+        g = ca.vertcat(ca.vec(eq), ca.vec(ineq))
+        self._X = ca.vertcat(ca.vec(S), ca.vec(Z))
+        integer_mode = ca.substitute(fuel, ca.vertcat(eps, smooth), ca.DM([1.0, 0.0]))
+        self.fuel_fun = ca.Function("fuel", [self._X], [integer_mode])
+        self._nlp = {"x": self._X, "p": ca.vertcat(eps, smooth), "f": J, "g": g}
+        self._solvers: dict = {}
+        self._solver(True)  # the IPOPT instance is part of the build
+        self.lbg = np.concatenate([np.zeros(self.n_eq * N), np.full(self.n_ineq * N, -np.inf)])
+        self.ubg = np.zeros((self.n_eq + self.n_ineq) * N)
+
+    def residuals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(equality residuals (n_eq, N), inequality values (n_ineq, N), <= 0 when met) at ``x``, clutch as
+        decided by its variable (the integer model); row 0 of the equalities is the SOC defect."""
+        if not hasattr(self, "_g_fun"):
+            self._g_fun = ca.Function("g", [self._X, self._nlp["p"]], [self._nlp["g"]])
+        N = self.cycle.n_intervals
+        g = np.asarray(self._g_fun(x, [1.0, 0.0])).ravel()
+        return (g[: self.n_eq * N].reshape(N, self.n_eq).T, g[self.n_eq * N:].reshape(N, self.n_ineq).T)
+
+    # ------------------------------------------------------------------ bounds, guesses, unpacking
+    def _split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        N, nx = self.cycle.n_intervals, self.nx
+        S = x[: nx * (N + 1)].reshape((N + 1, nx)).T
+        Z = x[nx * (N + 1):].reshape((N, self.nz)).T
+        return S, Z
+
+    def _join(self, S: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        return np.concatenate([S.T.ravel(), Z.T.ravel()])
+
+    def bounds(self, gears: np.ndarray | None = None, engaged: np.ndarray | None = None):
+        """(lbx, ubx); with ``gears`` and ``engaged`` given, the integer decisions are fixed."""
+        N, nx, G = self.cycle.n_intervals, self.nx, self.G
+        lbS, ubS = np.zeros((nx, N + 1)), np.ones((nx, N + 1))
+        lbS[0, 0] = ubS[0, 0] = self.soc_initial
+        if nx == 2:
+            lbS[1], ubS[1] = 0.6, 1.6  # gas temperature / ambient
+            lbS[1, 0] = ubS[1, 0] = 1.0  # starts at ambient
+        if self.options.terminal == "window":
+            lbS[0, N] = max(self.soc_final - self.options.window, 0.0)
+            ubS[0, N] = min(self.soc_final + self.options.window, 1.0)
+        lbZ, ubZ = np.zeros((self.nz, N)), np.zeros((self.nz, N))
+        pm_on = self.ratio > 0
+        # Upper bounds implied by other constraints are left out (x+ + x- <= e <= 1 and sum w = 1, w >= 0): an
+        # active bound that duplicates an active constraint violates LICQ and stalls IPOPT's dual convergence.
+        ubZ[I_XP] = ubZ[I_XM] = np.where(pm_on, np.inf, 0.0)
+        ubZ[I_E] = pm_on
+        lbZ[I_TPM], ubZ[I_TPM] = np.where(pm_on, -20.0, 0.0), np.where(pm_on, 20.0, 0.0)
+        ubZ[I_B] = np.where(self.moving, 100.0, 0.0)
+        ubZ[5:5 + G] = np.where(self.allowed, np.inf, 0.0)
+        single = self.allowed.sum(axis=0) == 1
+        lbZ[5:5 + G] = self.allowed * single  # the only gear the speed allows: fixed at 1
+        ubZ[5 + G:] = self.allowed * 20.0
+        lbZ[5 + G:] = self.Tg_min
+        if gears is not None:
+            onehot = (np.arange(1, G + 1)[:, None] == gears[None, :]) & self.moving[None, :]
+            lbZ[5:5 + G] = ubZ[5:5 + G] = onehot
+            ubZ[5 + G:] = onehot * 20.0
+            lbZ[5 + G:] = self.Tg_min * onehot
+        if engaged is not None:
+            lbZ[I_E] = ubZ[I_E] = engaged * pm_on
+            ubZ[I_XP] = ubZ[I_XM] = np.where(engaged * pm_on > 0, np.inf, 0.0)
+        return self._join(lbS, lbZ), self._join(ubS, ubZ)
+
+    def initial_guess(self) -> np.ndarray:
+        """PM idle, SOC constant, gears weighted equally among those allowed, the engine carrying the demand."""
+        N, nx, G = self.cycle.n_intervals, self.nx, self.G
+        S = np.ones((nx, N + 1))
+        S[0] = self.soc_initial
+        Z = np.zeros((self.nz, N))
+        n_allowed = np.maximum(self.allowed.sum(axis=0), 1)
+        Z[5:5 + G] = self.allowed / n_allowed
+        Z[5 + G:] = np.maximum(self.allowed * np.maximum(self.T_req, 0.0) / KNM, self.Tg_min)
+        Z[I_B] = np.where(self.moving, np.maximum(-self.T_req, 0.0) / KNM, 0.0)
+        return self._join(S, Z)
+
+    # ------------------------------------------------------------------ solving
+    def _solver(self, quiet: bool):
+        """IPOPT instances (quiet / printing), built on first use."""
+        if quiet not in self._solvers:
+            self._solvers[quiet] = ca.nlpsol("benchmark", "ipopt", self._nlp,
+                                             ipopt_options(quiet, self.options.max_iter, self.options.tol))
+        return self._solvers[quiet]
+
+    def _run(self, x0, lbx, ubx, what: str, quiet: bool, eps: float | None = None):
+        """One IPOPT solve from ``x0``; ``eps`` switches the clutch smoothing on."""
+        solver = self._solver(quiet)
+        if not quiet:
+            print(f"  benchmark NLP: {what}")
+        args = dict(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg,
+                    p=[1.0, 0.0] if eps is None else [eps, 1.0])
+        t0 = time.perf_counter()
+        sol = solver(**args)
+        stats = solver.stats()
+        status = stats.get("return_status", "unknown")
+        if status not in SUCCESS:
+            raise SolverFailure(f"benchmark NLP ({what})", status, stats.get("iter_count"))
+        if not quiet:
+            print(f"  benchmark NLP: {what}: cost {float(sol['f']):.3f} g, {stats.get('iter_count')} iterations, "
+                  f"{time.perf_counter() - t0:.1f} s")
+        return sol, stats, time.perf_counter() - t0
+
+    def best_gears(self, T_pm: np.ndarray, brake: np.ndarray) -> np.ndarray:
+        """Best gear per interval for the engine's share T_req - T_pm + b, from the model (the DP's rule)."""
+        truck, cycle = self.truck, self.cycle
+        T_eng = self.T_req - T_pm + brake
+        w_e, T_e, T_max, w_in = engine_points_all_gears(truck, cycle.v_mean, cycle.accel, T_eng)
+        ok = gear_feasibility(truck, w_e, T_e, T_max, w_in)
+        f = np.where(ok, truck.engine.fuel_rate(w_e, T_e, truck.engine_scale), np.inf)
+        return np.where(self.moving, np.argmin(f, axis=0) + 1, 0)
+
+    def solve(self, quiet: bool = True, x0: np.ndarray | None = None) -> BenchmarkSolution:
+        """Relaxed solve, clutch continuation, rounding and integer re-solves (module docstring).
+
+        Raises SolverFailure when IPOPT does not succeed."""
+        lbx, ubx = self.bounds()
+        x0 = self.initial_guess() if x0 is None else x0
+        sol, stats, t_solve = self._run(x0, lbx, ubx, "relaxed gears and clutch", quiet)
+        iterations = int(stats.get("iter_count", 0))
+        x = np.asarray(sol["x"]).ravel()
+        relaxed_cost = float(sol["f"])
+        relaxed_fuel = float(np.sum(np.asarray(self.fuel_fun(x))))
+        passes = 0
+        status = stats.get("return_status", "unknown")
+        if not self.options.relaxed_only:
+            lbs, _ = self.bounds()
+            S, Z = self._split(lbs)
+            Z[I_E] = self.ratio > 0  # e is not used while smoothing; fixed so x+ + x- <= 1
+            lbs = self._join(S, Z)
+            for eps in self.options.clutch_smoothing:
+                sol, stats, t = self._run(x, lbs, ubx, f"clutch smoothed over eps = {eps:g}", quiet, eps)
+                t_solve += t
+                iterations += int(stats.get("iter_count", 0))
+                x = np.asarray(sol["x"]).ravel()
+            _, Z = self._split(x)
+            engaged = np.maximum((Z[I_XP] + Z[I_XM]) > self.options.clutch_smoothing[-1], self.needs_pm)
+            engaged = engaged.astype(float) * (self.ratio > 0)
+            # the clutch first, gears still relaxed (the gear that is best depends on the PM torque)
+            lbx, ubx = self.bounds(None, engaged)
+            sol, stats, t = self._run(x, lbx, ubx, "clutch fixed, gears relaxed", quiet)
+            t_solve += t
+            iterations += int(stats.get("iter_count", 0))
+            x = np.asarray(sol["x"]).ravel()
+            _, Z = self._split(x)
+            gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM)
+            stroke = None
+            best = None
+            tried: set = set()
+            for passes in range(1, self.options.rounding_passes + 1):
+                tried.add((gears.tobytes(), engaged.tobytes()))
+                lbx, ubx = self.bounds(gears, engaged)
+                try:
+                    sol, stats, t = self._run(self._integer_guess(x, gears, engaged, stroke), lbx, ubx,
+                                              f"integer pass {passes}: gears and clutch fixed", quiet)
+                except SolverFailure as err:
+                    if best is None:
+                        raise
+                    if not quiet:  # a later pass is an improvement attempt; the best solved pass stands
+                        print(f"  benchmark NLP: pass {passes} ended without a solution ({err.status}); "
+                              "keeping the best integer solution")
+                    sol = None
+                if sol is not None:
+                    t_solve += t
+                    iterations += int(stats.get("iter_count", 0))
+                    if best is None or float(sol["f"]) < float(best[1]["f"]) - 1e-9:
+                        best = (np.asarray(sol["x"]).ravel(), sol, stats)
+                # next candidate from the best integer solution: the model's best gear at its PM torque and the
+                # clutch opened where the stroke is zero; stop when that was tried already
+                x = best[0]
+                _, Z = self._split(x)
+                gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM)
+                engaged = (self.bounds_engaged(x) * (((Z[I_XP] + Z[I_XM]) > 1e-4) | (self.needs_pm > 0))
+                           ).astype(float)
+                stroke = None
+                if (gears.tobytes(), engaged.tobytes()) in tried:
+                    break
+            x, sol, stats = best
+            status = stats.get("return_status", "unknown")
+        return self._solution(x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve, status)
+
+    def bounds_engaged(self, x: np.ndarray) -> np.ndarray:
+        """Clutch state (0/1) of an integer solution ``x``."""
+        _, Z = self._split(x)
+        return (Z[I_E] > 0.5).astype(float)
+
+    def _integer_guess(self, x: np.ndarray, gears: np.ndarray, engaged: np.ndarray,
+                       stroke: np.ndarray | None = None) -> np.ndarray:
+        """The previous solution projected on the fixed gears and clutch (the gear carries the engine's share),
+        with the stroke guess ``stroke`` where given."""
+        G = self.G
+        S, Z = self._split(x)
+        Z = Z.copy()
+        share = np.sum(Z[5:5 + G] * Z[5 + G:], axis=0)
+        onehot = (np.arange(1, G + 1)[:, None] == gears[None, :]) & self.moving[None, :]
+        Z[5:5 + G] = onehot
+        Z[5 + G:] = np.maximum(onehot * share, self.Tg_min * onehot)
+        Z[I_E] = engaged * (self.ratio > 0)
+        if stroke is not None:
+            Z[I_XP], Z[I_XM] = np.maximum(stroke, 0.0), np.maximum(-stroke, 0.0)
+        Z[I_XP] *= Z[I_E]
+        Z[I_XM] *= Z[I_E]
+        return self._join(S, Z)
+
+    def _solution(self, x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve, status):
+        G, truck, ad = self.G, self.truck, self.truck.accumulator
+        S, Z = self._split(x)
+        soc = S[0]
+        v = acc.specific_volume_from_soc(ad, soc)
+        if self.fidelity == "isothermal":
+            T_gas = np.full_like(v, truck.thermal.ambient_temperature_k)
+        elif self.fidelity == "adiabatic":
+            T_gas = np.asarray(acc.isentrope_table(ad, truck.thermal)(v))
+        else:
+            T_gas = S[1] * truck.thermal.ambient_temperature_k
+        w = Z[5:5 + G]
+        gear = np.where(self.moving, np.argmax(np.where(self.allowed, w, -1.0), axis=0) + 1, 0)
+        fuel = np.asarray(self.fuel_fun(x)).ravel()
+        return BenchmarkSolution(soc=soc, v=v, T_gas=T_gas, T_pm=Z[I_TPM] * KNM, x=Z[I_XP] - Z[I_XM],
+                                 engaged=np.round(Z[I_E]), gear=gear, fuel_g=fuel, total_cost=float(sol["f"]),
+                                 relaxed_cost=relaxed_cost, relaxed_fuel_g=relaxed_fuel, rounding_passes=passes,
+                                 iterations=iterations, build_seconds=self.build_seconds, solve_seconds=t_solve,
+                                 status=status)
+
+
+def solve_benchmark(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
+                    soc_final: float | None = None, options: BenchmarkOptions = BenchmarkOptions(),
+                    quiet: bool = True) -> BenchmarkSolution:
+    """Build and solve the benchmark NLP (see the module docstring)."""
+    nlp = BenchmarkNLP(truck, cycle, fidelity, soc_initial, soc_final, options)
+    return nlp.solve(quiet=quiet)
+
+
+def benchmark_results(truck: Truck, cycle: Cycle, sol: BenchmarkSolution, fidelity: str, problem_name: str,
+                      options: BenchmarkOptions, soc_final_target: float):
+    """Results in the common schema, with the relaxed bound, the integer result and the solver's figures."""
+    from dataclasses import asdict
+
+    from hhv_nlp.pm_results import power_management_results
+
+    fuel = float(sol.fuel_g.sum())
+    summary = {
+        "controller": "direct-collocation NLP",
+        "terminal_cost_g": sol.total_cost - fuel,
+        "relaxed_cost_g": sol.relaxed_cost,
+        "relaxed_fuel_g": sol.relaxed_fuel_g,
+        "integer_cost_g": sol.total_cost,
+        "integrality_gap_percent": 100.0 * (sol.total_cost - sol.relaxed_cost) / sol.relaxed_cost,
+        "rounding_passes": sol.rounding_passes,
+        "pm_engaged_intervals": int(np.sum(sol.engaged)),
+        "options": asdict(options),
+        "solver": {"name": "IPOPT", "status": sol.status, "iterations": sol.iterations,
+                   "build_seconds": sol.build_seconds, "solve_seconds": sol.solve_seconds},
+    }
+    return power_management_results(truck, cycle, "benchmark", problem_name, fidelity, sol.soc, sol.v, sol.T_gas,
+                                    sol.T_pm, sol.x, sol.engaged > 0.5, sol.gear, sol.fuel_g, soc_final_target,
+                                    summary)

@@ -1,0 +1,71 @@
+"""Results of an optimal power-management run (DP or NLP) in the common schema (DESIGN §5).
+
+Both solvers hand over the same trajectory (node states, interval controls, gears, fuel per interval); the engine
+operating point is recomputed here from the models for the gear and the engine's share of the demand, so the two
+solvers' results are built by one piece of code and compare like for like.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hhv_nlp.cycles import Cycle
+from hhv_nlp.models import gas
+from hhv_nlp.models import pump_motor as pm
+from hhv_nlp.models.driveline import required_input, transmit
+from hhv_nlp.models.powertrain import Truck
+from hhv_nlp.results import Results
+from hhv_nlp.simulate import _design_dict, base_summary, engine_points_all_gears, timeseries_frame
+
+
+def power_management_results(truck: Truck, cycle: Cycle, task: str, problem_name: str, fidelity: str,
+                             soc: np.ndarray, v: np.ndarray, T_gas: np.ndarray, T_pm: np.ndarray, x: np.ndarray,
+                             engaged: np.ndarray, gear: np.ndarray, fuel_g: np.ndarray, soc_final_target: float,
+                             summary_extra: dict, tables: dict | None = None) -> Results:
+    """``soc``, ``v``, ``T_gas``: (N+1,) node states; ``T_pm`` propshaft torque [N m], ``x`` signed stroke,
+    ``engaged`` clutch, ``gear`` (0 stopped) and ``fuel_g`` per interval (N,)."""
+    dl = truck.driveline
+    N = cycle.n_intervals
+    F = truck.wheel_force(cycle)
+    T_req = dl.propshaft_torque_demand(F)
+    T_eng = T_req - T_pm
+    w_e_all, T_e_all, T_max_all, _ = engine_points_all_gears(truck, cycle.v_mean, cycle.accel, T_eng)
+    g_idx = np.maximum(gear, 1) - 1
+    cols = np.arange(N)
+    w_e, T_e = w_e_all[g_idx, cols], np.minimum(T_e_all[g_idx, cols], T_max_all[g_idx, cols])
+    ratio, pm_gear, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, dl.propshaft_speed(cycle.v_mean),
+                                            truck.pm_gear_ratio)
+    T_sh = np.where(ratio > 0, required_input(T_pm, np.maximum(ratio, 1e-9), truck.pm.box_efficiency), 0.0)
+    T_w_pm = transmit(T_pm, dl.final_drive_ratio, dl.final_drive_efficiency)
+    T_w_req = F * dl.wheel_radius_m
+    brake = np.maximum(-(T_w_req - np.minimum(T_w_pm, 0.0)) * cycle.v_mean / dl.wheel_radius_m, 0.0) * (T_w_req < 0)
+    p_acc = gas.pressure(T_gas, v)
+    p_res = truck.reservoir.pressure(truck.accumulator, soc)
+    ts = timeseries_frame(cycle, gears=gear, w_e=w_e, T_e=T_e, fuel_rate=fuel_g / cycle.dt, brake_power=brake,
+                          pm_speed_rad_s=np.where(engaged, w_pm, 0.0), pm_torque_nm=T_sh,
+                          pm_displacement_fraction=x, pm_gear=pm_gear, accumulator_pressure_pa=p_acc[:-1],
+                          reservoir_pressure_pa=p_res[:-1], gas_temperature_k=T_gas[:-1],
+                          gas_specific_volume_m3_kg=v[:-1], soc=soc[:-1])
+    fuel_kg = float(fuel_g.sum()) / 1e3
+    summary = base_summary(truck, cycle, fuel_kg)
+    pm_power = T_sh * w_pm
+    e_engine = float(np.sum(w_e * T_e * cycle.dt))
+    summary.update({
+        "design": _design_dict(truck), "accumulator_fidelity": fidelity,
+        "soc_initial": float(soc[0]), "soc_final": float(soc[-1]), "soc_final_target": soc_final_target,
+        "soc_min": float(soc.min()), "soc_max": float(soc.max()),
+        "max_accumulator_pressure_bar": float(np.max(p_acc)) / 1e5,
+        "max_gas_temperature_k": float(np.max(T_gas)), "min_gas_temperature_k": float(np.min(T_gas)),
+        "braking_energy_kj": float(np.sum(np.maximum(-F * cycle.v_mean, 0) * cycle.dt)) / 1e3,
+        "friction_brake_energy_kj": float(np.sum(brake * cycle.dt)) / 1e3,
+        # hydraulic energy pumped into the gas: fluid volume in times the pressure difference
+        "regenerated_energy_kj": float(np.sum(np.maximum((v[:-1] - v[1:]) * truck.accumulator.gas_mass_kg, 0.0)
+                                              * (p_acc[:-1] - p_res[:-1]))) / 1e3,
+        "pm_motoring_energy_kj": float(np.sum(np.maximum(pm_power, 0) * cycle.dt)) / 1e3,
+        "pm_pumping_energy_kj": float(np.sum(np.maximum(-pm_power, 0) * cycle.dt)) / 1e3,
+        "engine_energy_kj": e_engine / 1e3,
+        "mean_bsfc_g_kwh": fuel_kg * 1e3 / (e_engine / 3.6e6) if e_engine > 0 else float("inf"),
+        "shifts": int(np.sum(np.diff(gear[gear > 0]) != 0)),
+    })
+    summary.update(summary_extra)
+    return Results(task, problem_name, summary, ts, tables or {})

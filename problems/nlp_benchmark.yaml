@@ -1,0 +1,23 @@
+# The optimal power-management benchmark as a direct-collocation NLP (paper §8, docs/benchmark.md) at the Table 3
+# start-#1 design: the problem of problems/dp_benchmark.yaml (design, cycle, fidelity, SOC, terminal penalty),
+# with task benchmark instead of dp. Replace the cycle by any CSV file to pose the same problem to both.
+name: nlp_benchmark
+task: benchmark
+powertrain: hybrid
+design:
+  engine_scale: 0.94
+  pm_gear_ratio: 2.12
+  pm_displacement_l: 0.38
+  acc_gas_volume_min_l: 105.1
+  acc_gas_mass_kg: 24.7
+  acc_fluid_volume_l: 111.9
+cycle: fmtv
+model:
+  accumulator: adiabatic
+soc:
+  initial: 0.5
+  final: 0.5
+solver:
+  transcription: trapezoidal   # the DP's step rule; hermite_simpson for a 4th-order rule
+  terminal: penalty
+  alpha_kg: 50

@@ -1,0 +1,152 @@
+"""The direct-collocation benchmark NLP: against the DP, relaxed bound, transcription order, infeasible demands."""
+
+import copy
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from hhv_nlp.cli import main
+from hhv_nlp.cycles import Cycle
+from hhv_nlp.dp import DPOptions, solve_dp
+from hhv_nlp.models import accumulator as acc
+from hhv_nlp.models.powertrain import build_truck
+from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions, solve_benchmark
+from hhv_nlp.ocp.ipopt import SolverFailure
+from hhv_nlp.ocp.transcription import interval_defect
+
+
+@pytest.fixture(scope="module")
+def truck(fmtv_vehicle):
+    return build_truck(copy.deepcopy(fmtv_vehicle), fmtv_vehicle["design"])
+
+
+def two_launches() -> Cycle:
+    """0 -> 12 m/s at 0.8 m/s^2, cruise, brake at 1 m/s^2, stop; twice (77 one-second intervals)."""
+    v = np.concatenate([[0, 0], np.linspace(0, 12, 16)[1:], np.full(8, 12.0), np.linspace(12, 0, 13)[1:], [0, 0]])
+    v = np.concatenate([v, v])
+    return Cycle("two_launches", np.arange(len(v), dtype=float), v, np.zeros(len(v)), np.full(len(v), "primary"))
+
+
+@pytest.fixture(scope="module")
+def solved(truck):
+    c = two_launches()
+    nlp = solve_benchmark(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions())
+    dp = solve_dp(truck, c, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801))
+    return c, nlp, dp
+
+
+def test_relaxed_bound_is_below_the_integer_result(solved):
+    c, nlp, _ = solved
+    assert nlp.relaxed_cost <= nlp.total_cost + 1e-9
+    moving = c.v_mean > 1e-3
+    assert np.all(nlp.gear[moving] >= 1) and np.all(nlp.gear[~moving] == 0)
+    assert set(np.unique(nlp.engaged)) <= {0.0, 1.0}
+    assert np.all(nlp.x[nlp.engaged == 0] == 0)  # an open clutch has no stroke
+    assert nlp.soc[-1] == pytest.approx(0.3, abs=2e-3)
+
+
+def test_nlp_and_dp_agree_on_a_short_cycle(solved):
+    """Same model and step rule. Measured: NLP 0.8 % above the 801-point DP, gears 96 % equal (docs/benchmark.md);
+    the remaining gap is the clutch's fixed cost, a local optimum of the NLP (see there)."""
+    c, nlp, dp = solved
+    gap = nlp.total_cost / dp.total_cost - 1.0
+    assert -0.002 <= gap <= 0.01
+    moving = c.v_mean > 1e-3
+    assert np.mean(nlp.gear[moving] == dp.gear[moving]) >= 0.95
+    # both regenerate through the whole first stop (the accumulator has room; later the terminal SOC matters)
+    first_stop = (c.accel < -0.5) & moving & (c.time_s[:-1] < 38)
+    assert first_stop.sum() == 12
+    assert np.all(nlp.x[first_stop] < 0) and np.all(dp.x[first_stop] < 0)
+
+
+def test_nlp_model_reproduces_the_dp_trajectory(truck, solved):
+    """The DP's controls, put into the NLP's interval model, satisfy its defects and give the DP's fuel."""
+    c, _, dp = solved
+    nlp = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3)
+    N, G = c.n_intervals, nlp.G
+    Z = np.zeros((nlp.nz, N))
+    Z[0], Z[1], Z[2] = np.maximum(dp.x, 0), np.maximum(-dp.x, 0), dp.x != 0
+    Z[3] = dp.T_pm / 1e3
+    T_eng = np.where(nlp.moving, nlp.T_req - dp.T_pm, 0.0)
+    onehot = (np.arange(1, G + 1)[:, None] == dp.gear[None, :]) & nlp.moving[None, :]
+    Z[5:5 + G] = onehot
+    Z[5 + G:] = np.maximum(onehot * np.maximum(T_eng, 0.0) / 1e3, nlp.Tg_min * onehot)
+    Z[4] = np.where(nlp.moving, Z[5 + G:].sum(axis=0) - T_eng / 1e3, 0.0)
+    X = nlp._join(np.array([dp.soc]), Z)
+    eq, ineq = nlp.residuals(X)
+    assert np.max(np.abs(eq[0])) < 1e-7  # the DP's trapezoidal step is the NLP's defect
+    assert np.max(np.abs(eq[1:])) < 1e-9  # torque balance and gear weights
+    assert np.max(ineq) < 1e-6  # box losses, clutch, pressure and engine limits
+    fuel = np.asarray(nlp.fuel_fun(X)).ravel()
+    # the DP interpolates its per-stage fuel tables in PM torque: the only difference
+    assert fuel.sum() == pytest.approx(dp.fuel_g.sum(), rel=2e-3)
+
+
+def test_thermal_fidelity_solves_and_heats_the_gas(truck):
+    c = two_launches()
+    sol = solve_benchmark(truck, c, "thermal", 0.3, 0.3, BenchmarkOptions())
+    assert sol.relaxed_cost <= sol.total_cost + 1e-9
+    T_amb = truck.thermal.ambient_temperature_k
+    charging = np.nonzero(np.diff(sol.soc) > 0.02)[0]
+    assert len(charging) > 5
+    assert np.max(sol.T_gas) > T_amb + 5.0  # compression heats the gas
+    assert sol.T_gas[0] == pytest.approx(T_amb)
+
+
+def test_unreachable_final_soc_is_reported_with_ipopt_status(truck):
+    c = Cycle("tiny", np.arange(7.0), np.array([0, 1, 2, 3, 2.5, 1, 0.0]), np.zeros(7), np.full(7, "secondary"))
+    with pytest.raises(SolverFailure, match="IPOPT status (Infeasible_Problem_Detected|Restoration_Failed)"):
+        solve_benchmark(truck, c, "isothermal", 0.0, 1.0, BenchmarkOptions(terminal="window", window=0.01))
+
+
+@pytest.mark.parametrize("method, order", [("trapezoidal", 2), ("hermite_simpson", 4)])
+def test_collocation_error_shrinks_with_the_order_of_the_rule(truck, method, order):
+    """Thermal accumulator charged at a constant flow: the state after 20 s by the implicit rule against a tight
+    reference; halving the step divides the error by about 2^order."""
+    ad, th = truck.accumulator, truck.thermal
+    q = -2.0e-3  # m^3/s into the accumulator
+
+    def rhs(x):
+        dv, dT = acc.rhs(ad, th, x[0], x[1], q)
+        return ca.vertcat(dv, dT), 0.0
+
+    x0 = np.array([float(acc.specific_volume_from_soc(ad, 0.2)), th.ambient_temperature_k])
+    ref = solve_ivp(lambda t, x: np.array(acc.rhs(ad, th, x[0], x[1], q), dtype=float), (0, 20.0), x0,
+                    rtol=1e-12, atol=1e-14).y[:, -1]
+    errors = []
+    for steps in (4, 8, 16):
+        h = 20.0 / steps
+        xa, xb = ca.SX.sym("xa", 2), ca.SX.sym("xb", 2)
+        defect, _ = interval_defect(rhs, xa, xb, h, method)
+        step = ca.rootfinder("step", "newton", ca.Function("r", [xb, xa], [defect]))
+        x = ca.DM(x0)
+        for _ in range(steps):
+            x = step(x, x)
+        errors.append(abs(float(x[1]) - ref[1]))  # temperature, K
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all(ratios > 0.75 * 2**order), (errors, ratios)
+
+
+def test_cli_benchmark_writes_relaxed_and_integer_results(tmp_path):
+    (tmp_path / "c.csv").write_text("time_s,speed_mps\n" + "".join(f"{t},{v}\n" for t, v in enumerate(
+        [0, 0.8, 1.6, 2.4, 3.2, 4.0, 4.0, 3.0, 2.0, 1.0, 0.0])))
+    prob = tmp_path / "b.yaml"
+    prob.write_text("name: b\ntask: benchmark\npowertrain: hybrid\ncycle: c.csv\nmodel:\n  accumulator: adiabatic\n"
+                    "soc:\n  initial: 0.4\n  final: 0.4\nsolver:\n  transcription: hermite_simpson\n")
+    assert main(["solve", str(prob), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["task"] == "benchmark" and s["solver"]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert s["relaxed_cost_g"] <= s["integer_cost_g"] + 1e-9
+    assert s["fuel_kg"] > 0 and s["options"]["transcription"] == "hermite_simpson"
+
+
+def test_cli_benchmark_bad_option_exit_2(tmp_path, capsys):
+    prob = tmp_path / "b.yaml"
+    prob.write_text("name: b\ntask: benchmark\npowertrain: hybrid\nsolver:\n  transcription: radau\n")
+    assert main(["solve", str(prob), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "solver.transcription" in err and "hermite_simpson" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
