@@ -54,7 +54,7 @@ def run_problem(problem, quiet: bool = False):
         o = problem.solver
         soc_f = problem.soc_final if problem.soc_final is not None else problem.soc_initial
         opts = DPOptions(o["soc_points"], o["stroke_points"], o["torque_points"], o["terminal"], o["alpha_kg"],
-                         o["window"])
+                         o["window"], temperature_points=o["temperature_points"])
         sweep = None
         if o["sweep_soc_points"]:
             sweep = []

@@ -50,6 +50,7 @@ class DPOptions:
     alpha_kg: float = 50.0  # kg of fuel per unit SOC^2
     window: float = 0.01
     fixed_point_iterations: int = 4
+    temperature_points: int = 21  # thermal: gas-temperature grid over the range of temperature_range()
 
 
 @dataclass
@@ -147,6 +148,8 @@ class DPSolution:
     cost_to_go0: float  # J_0 at the initial state from the backward pass [g]
     total_cost: float  # fuel + terminal cost along the forward pass [g]
     seconds: float
+    T_gas: np.ndarray | None = None  # (N+1,) gas temperature (thermal: the second state)
+    temperature_clamps: int = 0  # thermal: backward-pass transitions whose temperature left the grid (clamped)
 
 
 def torque_grids(truck: Truck, cycle: Cycle, n_u: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -179,21 +182,10 @@ def torque_grids(truck: Truck, cycle: Cycle, n_u: int) -> tuple[np.ndarray, np.n
     return grid, ratio, w_pm
 
 
-def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
-             soc_final: float | None = None, options: DPOptions = DPOptions(), quiet: bool = True) -> DPSolution:
-    """Backward recursion and forward re-optimisation; see the module docstring."""
-    if fidelity not in ("isothermal", "adiabatic"):
-        raise ValueError(f"DP fidelity {fidelity!r}: this module solves the one-state models (isothermal, adiabatic)")
-    t0 = time.perf_counter()
-    soc_f = soc_initial if soc_final is None else soc_final
-    ad = truck.accumulator
+def _stages(truck: Truck, cycle: Cycle, options: DPOptions):
+    """The state-independent part, once per cycle: PM-torque grids, best-gear fuel tables, box ratio and speed."""
     N = cycle.n_intervals
-    v_full, v_empty = acc.soc_bounds_volume(ad)
-    T_table = None
-    if fidelity == "adiabatic":
-        T_table = acc.isentrope_nodes(ad, truck.thermal)
     grid, ratio, w_pm = torque_grids(truck, cycle, options.torque_points)
-    x_grid = np.linspace(-1.0, 1.0, options.stroke_points)
     T_req = truck.driveline.propshaft_torque_demand(truck.wheel_force(cycle))
     fuel = np.empty_like(grid)
     gear = np.empty(grid.shape, dtype=int)
@@ -210,13 +202,40 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
         raise SolverFailure(f"dynamic programming ({len(stuck)} intervals, the first at t = {cycle.time_s[k]:g} s, "
                             f"{cycle.v_mean[k]:.1f} m/s, {cycle.accel[k]:.2f} m/s^2)", "cycle_not_followable",
                             solver="DP")
-    soc_g = np.linspace(0.0, 1.0, options.soc_points)
-    v_g = acc.specific_volume_from_soc(ad, soc_g)
+    return grid, ratio, w_pm, fuel, gear, T_req
 
+
+def _terminal_cost(options: DPOptions, soc_f: float):
     def terminal(soc):
         if options.terminal == "window":
             return np.where(np.abs(soc - soc_f) <= options.window + 1e-12, 0.0, np.inf)
         return 1e3 * options.alpha_kg * (soc - soc_f) ** 2
+    return terminal
+
+
+def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
+             soc_final: float | None = None, options: DPOptions = DPOptions(), quiet: bool = True,
+             gas_temperature_initial_k: float | None = None) -> DPSolution:
+    """Backward recursion and forward re-optimisation; see the module docstring. ``thermal``: the gas starts at
+    ``gas_temperature_initial_k`` (default ambient, a soaked truck)."""
+    if fidelity == "thermal":
+        return _solve_dp_thermal(truck, cycle, soc_initial, soc_final, options, quiet, gas_temperature_initial_k)
+    if fidelity not in ("isothermal", "adiabatic"):
+        raise ValueError(f"unknown accumulator fidelity {fidelity!r}; expected one of {acc.FIDELITIES}")
+    t0 = time.perf_counter()
+    soc_f = soc_initial if soc_final is None else soc_final
+    ad = truck.accumulator
+    N = cycle.n_intervals
+    v_full, v_empty = acc.soc_bounds_volume(ad)
+    T_table = None
+    if fidelity == "adiabatic":
+        T_table = acc.isentrope_nodes(ad, truck.thermal)
+    grid, ratio, w_pm, fuel, gear, T_req = _stages(truck, cycle, options)
+    x_grid = np.linspace(-1.0, 1.0, options.stroke_points)
+    soc_g = np.linspace(0.0, 1.0, options.soc_points)
+    v_g = acc.specific_volume_from_soc(ad, soc_g)
+
+    terminal = _terminal_cost(options, soc_f)
 
     def step_costs(k, v0, J_next):
         """(cost matrix over (states, strokes), next-state volumes, PM torques) at interval k."""
@@ -284,7 +303,9 @@ def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, probl
     from hhv_nlp.pm_results import power_management_results
 
     v = sol.v
-    if fidelity == "adiabatic":
+    if sol.T_gas is not None:
+        T_gas = sol.T_gas
+    elif fidelity == "adiabatic":
         T_gas = acc.adiabatic_temperature(truck.accumulator, truck.thermal, v)
     else:
         T_gas = np.full(len(v), truck.thermal.ambient_temperature_k)
@@ -294,7 +315,10 @@ def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, probl
         "cost_to_go_estimate_g": sol.cost_to_go0,
         "grid": {"soc_points": options.soc_points, "stroke_points": options.stroke_points,
                  "torque_points": options.torque_points, "terminal": options.terminal, "alpha_kg": options.alpha_kg,
-                 "window": options.window},
+                 "window": options.window,
+                 **({"temperature_points": options.temperature_points,
+                     "temperature_range_k": list(temperature_range(truck)),
+                     "temperature_clamps": sol.temperature_clamps} if fidelity == "thermal" else {})},
         "solver": {"name": "dynamic programming", "status": "ok", "iterations": cycle.n_intervals,
                    "build_seconds": 0.0, "solve_seconds": sol.seconds},
     }
@@ -304,3 +328,129 @@ def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, probl
         extra["grid_sweep"] = pd.DataFrame(sweep)
     return power_management_results(truck, cycle, "dp", problem_name, fidelity, sol.soc, v, T_gas, sol.T_pm, sol.x,
                                     sol.x != 0, sol.gear, sol.fuel_g, soc_final_target, summary, extra)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Two states: SOC and gas temperature (the ``thermal`` fidelity, eq. 1 with wall heat transfer)
+
+def temperature_range(truck: Truck) -> tuple[float, float]:
+    """Gas-temperature range [K] of the thermal DP's grid: an isentropic charge from empty at ambient bounds the
+    hot side; the cold side mirrors it (an isentropic discharge of a gas that has cooled to ambient when full)."""
+    T_amb = truck.thermal.ambient_temperature_k
+    v_full, _ = acc.soc_bounds_volume(truck.accumulator)
+    rise = float(acc.adiabatic_temperature(truck.accumulator, truck.thermal, v_full)) - T_amb
+    return T_amb - rise - 5.0, T_amb + rise + 5.0
+
+
+def _transition_thermal(truck: Truck, v0, T0, x, ratio: float, w_pm: float, dt: float, iterations: int):
+    """(next v, next T, PM propshaft torque): the trapezoidal rule on eqs. (1)-(2), stroke ``x`` held."""
+    ad, th, D = truck.accumulator, truck.thermal, truck.pm_displacement_m3
+    xp, xm = np.maximum(x, 0.0), np.maximum(-x, 0.0)
+    engaged = (x != 0).astype(float)
+    dp0 = truck.pressure_difference(v0, T0)
+    dv0, dT0 = acc.rhs(ad, th, v0, T0, pm.flow_out(truck.pm, D, xp, xm, w_pm, dp0, engaged))
+    v1, T1, dp1 = v0 + dt * dv0, T0 + dt * dT0, dp0
+    for _ in range(iterations):
+        v1c = np.clip(v1, 1e-6, None)
+        dp1 = truck.pressure_difference(v1c, T1)
+        dv1, dT1 = acc.rhs(ad, th, v1c, T1, pm.flow_out(truck.pm, D, xp, xm, w_pm, dp1, engaged))
+        v1, T1 = v0 + 0.5 * dt * (dv0 + dv1), T0 + 0.5 * dt * (dT0 + dT1)
+    T_sh = pm.shaft_torque(truck.pm, D, xp, xm, w_pm, 0.5 * (dp0 + dp1), engaged)
+    return v1, T1, transmit(T_sh, ratio, truck.pm.box_efficiency)
+
+
+def _interp2_finite(sq: np.ndarray, Tq: np.ndarray, soc_g: np.ndarray, T_g: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """Bilinear interpolation of J (n_s, n_T) at (sq, Tq); inf where a neighbour with weight > 0 is inf or the SOC
+    is off the grid (temperatures are clamped to the grid by the caller)."""
+    out = np.full(sq.shape, np.inf)
+    inside = np.isfinite(sq) & (sq >= soc_g[0] - 1e-12) & (sq <= soc_g[-1] + 1e-12)
+    s = np.clip(sq[inside], soc_g[0], soc_g[-1])
+    T = np.clip(Tq[inside], T_g[0], T_g[-1])
+    i = np.clip(np.searchsorted(soc_g, s) - 1, 0, len(soc_g) - 2)
+    j = np.clip(np.searchsorted(T_g, T) - 1, 0, len(T_g) - 2)
+    a = (s - soc_g[i]) / (soc_g[i + 1] - soc_g[i])
+    b = (T - T_g[j]) / (T_g[j + 1] - T_g[j])
+    val = np.zeros(len(s))
+    bad = np.zeros(len(s), dtype=bool)
+    for di, wi in ((0, 1 - a), (1, a)):
+        for dj, wj in ((0, 1 - b), (1, b)):
+            w = wi * wj
+            Jn = J[i + di, j + dj]
+            use = w > 1e-12
+            bad |= use & ~np.isfinite(Jn)
+            val += np.where(use & np.isfinite(Jn), w * np.where(np.isfinite(Jn), Jn, 0.0), 0.0)
+    out[inside] = np.where(bad, np.inf, val)
+    return out
+
+
+def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final: float | None,
+                      options: DPOptions, quiet: bool, T_initial: float | None = None) -> DPSolution:
+    """Backward recursion on the (SOC, T) grid and a forward pass at the exact state (module docstring)."""
+    t0 = time.perf_counter()
+    soc_f = soc_initial if soc_final is None else soc_final
+    ad, T_amb = truck.accumulator, truck.thermal.ambient_temperature_k
+    T_start = T_amb if T_initial is None else float(T_initial)
+    N = cycle.n_intervals
+    grid, ratio, w_pm, fuel, gear, T_req = _stages(truck, cycle, options)
+    x_grid = np.linspace(-1.0, 1.0, options.stroke_points)
+    soc_g = np.linspace(0.0, 1.0, options.soc_points)
+    T_lo, T_hi = temperature_range(truck)
+    T_g = np.linspace(T_lo, T_hi, options.temperature_points)
+    S, TT = np.meshgrid(soc_g, T_g, indexing="ij")
+    v_states, T_states = acc.specific_volume_from_soc(ad, S.ravel()), TT.ravel()
+    terminal = _terminal_cost(options, soc_f)
+    clamps = 0
+
+    def step_costs(k, v0, T0, J_next):
+        """(costs (states, strokes), next v, next T, PM torque, strokes) at interval k."""
+        nonlocal clamps
+        active = ratio[k] > 0 and np.any(grid[k] != 0)
+        if active:
+            T_sh = required_input(T_req[k], ratio[k], truck.pm.box_efficiency)
+            x_dem = pm.stroke_for_torque(truck.pm, truck.pm_displacement_m3, T_sh, w_pm[k],
+                                         truck.pressure_difference(v0, T0))
+            xs = np.concatenate([np.broadcast_to(x_grid[None, :], (len(v0), len(x_grid))), x_dem[:, None]], axis=1)
+        else:
+            xs = np.zeros((len(v0), 1))
+        v1, T1, T = _transition_thermal(truck, v0[:, None], T0[:, None], xs, ratio[k], w_pm[k], cycle.dt[k],
+                                        options.fixed_point_iterations)
+        f = (_interp_finite(T.ravel(), grid[k], fuel[k]).reshape(T.shape) if active
+             else np.full(v1.shape, fuel[k, 0]))
+        soc1 = acc.soc_from_specific_volume(ad, v1)
+        p1 = gas.pressure(T1, np.clip(v1, 1e-6, None))
+        ok = np.isfinite(v1) & (p1 <= truck.max_pressure_pa)
+        clamps += int(np.sum(ok & ((T1 < T_g[0]) | (T1 > T_g[-1]))))
+        Jn = _interp2_finite(np.where(ok, soc1, np.nan).ravel(), T1.ravel(), soc_g, T_g, J_next).reshape(soc1.shape)
+        return f + Jn, v1, T1, T, xs
+
+    J = np.empty((N + 1, options.soc_points, options.temperature_points))
+    J[N] = terminal(S)
+    report = max(N // 10, 1)
+    for k in range(N - 1, -1, -1):
+        C = step_costs(k, v_states, T_states, J[k + 1])[0]
+        J[k] = C.min(axis=1).reshape(S.shape)
+        if not quiet and (N - k) % report == 0:
+            print(f"  dp backward (SOC x T {options.soc_points} x {options.temperature_points}): stage {N - k}/{N}")
+    J0 = float(_interp2_finite(np.array([soc_initial]), np.array([T_start]), soc_g, T_g, J[0])[0])
+    if not np.isfinite(J0):
+        from hhv_nlp.ocp.ipopt import SolverFailure
+
+        raise SolverFailure("dynamic programming", "infeasible_terminal_condition", solver="DP")
+    v = np.empty(N + 1)
+    Tg = np.empty(N + 1)
+    v[0], Tg[0] = acc.specific_volume_from_soc(ad, soc_initial), T_start
+    T_pm, xs_out, gears, fuel_k = np.zeros(N), np.zeros(N), np.zeros(N, dtype=int), np.zeros(N)
+    backward_clamps = clamps
+    for k in range(N):
+        C, v1, T1, T, xs = step_costs(k, np.array([v[k]]), np.array([Tg[k]]), J[k + 1])
+        j = int(np.argmin(C[0]))
+        if not np.isfinite(C[0, j]):
+            from hhv_nlp.ocp.ipopt import SolverFailure
+
+            raise SolverFailure("dynamic programming (forward pass)", f"no_feasible_control_at_stage_{k}", solver="DP")
+        v[k + 1], Tg[k + 1], T_pm[k], xs_out[k] = v1[0, j], T1[0, j], T[0, j], xs[0, j]
+        gears[k] = gear[k, int(np.argmin(np.abs(grid[k] - T_pm[k])))]
+        fuel_k[k] = float(_interp_finite(np.array([T_pm[k]]), grid[k], fuel[k])[0])
+    soc = acc.soc_from_specific_volume(ad, v)
+    total = float(fuel_k.sum() + terminal(np.array([soc[-1]]))[0])
+    return DPSolution(soc, v, T_pm, xs_out, gears, fuel_k, J0, total, time.perf_counter() - t0, Tg, backward_clamps)

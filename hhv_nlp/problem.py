@@ -109,6 +109,7 @@ PROBLEM_SPEC: dict[str, Any] = {
     "powertrain": Field("str", "conventional", choices=("conventional", "hybrid")),
     "design": DESIGN_SPEC,
     "cycle": Field("path", "fmtv"),
+    "cycle_window_s": Field("numbers", None, lo=0.0, length=2, increasing=True),
     "model": {
         "accumulator": Field("str", "thermal", choices=FIDELITIES),
         "reservoir": Field("str", None, choices=("constant", "gas")),
@@ -254,6 +255,8 @@ def load_problem(path: str | Path) -> Problem:
         cycle = load_cycle(p["cycle"], base)
     except CycleError as exc:
         raise ProblemError(f"{src}: key 'cycle': {exc}") from None
+    if p["cycle_window_s"] is not None:
+        cycle = _cycle_window(cycle, *p["cycle_window_s"], src)
     _check_segments(cycle, vehicle, src, p["cycle"])
     if p["output"] is not None:
         out = Path(p["output"])
@@ -300,6 +303,7 @@ DP_SPEC = {
     "alpha_kg": Field("number", 50.0, lo=0.0),
     "window": Field("number", 0.01, lo=0.0, hi=1.0),
     "sweep_soc_points": Field("numbers", None, lo=3, hi=5001),
+    "temperature_points": Field("int", 21, lo=3, hi=401),
 }
 BENCHMARK_SPEC = {
     "transcription": Field("str", "trapezoidal", choices=("trapezoidal", "hermite_simpson")),
@@ -353,11 +357,19 @@ def _solver_options(p: dict, design: dict, src: str) -> dict:
         o = validate(raw, DP_SPEC, src, "solver.")
         if p["powertrain"] != "hybrid":
             raise ProblemError(f"{src}: key 'powertrain': task dp optimises the hybrid's power split (hybrid)")
-        if p["model"]["accumulator"] == "thermal":
-            raise ProblemError(f"{src}: key 'model.accumulator': task dp solves the one-state accumulator models in "
-                               "this version (isothermal, adiabatic); the two-state (SOC, T) grid is not available yet")
         return o
     return validate(raw, {}, src, "solver.")
+
+
+def _cycle_window(cycle: Cycle, t0: float, t1: float, src: str) -> Cycle:
+    """The nodes of ``cycle`` with t0 <= t <= t1, time restarting at 0 (key ``cycle_window_s``)."""
+    keep = (cycle.time_s >= t0 - 1e-9) & (cycle.time_s <= t1 + 1e-9)
+    if keep.sum() < 2:
+        raise ProblemError(f"{src}: key 'cycle_window_s': expected a window with at least two cycle nodes inside "
+                           f"[0, {cycle.time_s[-1]:g}] s, got [{t0:g}, {t1:g}]")
+    t = cycle.time_s[keep]
+    return Cycle(f"{cycle.name}[{t[0]:g}-{t[-1]:g} s]", t - t[0], cycle.speed_mps[keep], cycle.grade_rad[keep],
+                 cycle.segment[keep])
 
 
 def _check_segments(cycle: Cycle, vehicle: dict, src: str, spec: str) -> None:

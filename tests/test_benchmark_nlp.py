@@ -87,13 +87,22 @@ def test_nlp_model_reproduces_the_dp_trajectory(truck, solved):
 
 def test_thermal_fidelity_solves_and_heats_the_gas(truck):
     c = two_launches()
-    sol = solve_benchmark(truck, c, "thermal", 0.3, 0.3, BenchmarkOptions())
+    sol = solve_benchmark(truck, c, "thermal", 0.3, 0.3, BenchmarkOptions(relaxed_only=True))
     assert sol.relaxed_cost <= sol.total_cost + 1e-9
     T_amb = truck.thermal.ambient_temperature_k
     charging = np.nonzero(np.diff(sol.soc) > 0.02)[0]
     assert len(charging) > 5
     assert np.max(sol.T_gas) > T_amb + 5.0  # compression heats the gas
     assert sol.T_gas[0] == pytest.approx(T_amb)
+
+
+def test_thermal_nlp_and_thermal_dp_agree_on_a_short_cycle(truck):
+    """The issue's thermal tolerance is 1 %; measured 0.4 % against the 401 x 41 DP (docs/benchmark.md)."""
+    c = two_launches()
+    nlp = solve_benchmark(truck, c, "thermal", 0.3, 0.3, BenchmarkOptions())
+    dp = solve_dp(truck, c, "thermal", 0.3, 0.3, DPOptions(soc_points=201, temperature_points=21))
+    assert abs(nlp.total_cost / dp.total_cost - 1.0) <= 0.01
+    assert np.max(np.abs(nlp.T_gas - dp.T_gas)) < 10.0  # both heat and cool the gas alike
 
 
 def test_unreachable_final_soc_is_reported_with_ipopt_status(truck):

@@ -107,11 +107,46 @@ def test_cli_dp_unreachable_window_exit_1(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-def test_dp_rejects_thermal_until_two_state_grid_exists(tmp_path, capsys):
-    prob = tmp_path / "d.yaml"
-    prob.write_text("name: d\ntask: dp\npowertrain: hybrid\nmodel:\n  accumulator: thermal\n")
-    assert main(["solve", str(prob)]) == 2
-    assert "model.accumulator" in capsys.readouterr().err
+def launch_and_stop() -> Cycle:
+    """0 -> 12 m/s at 0.8 m/s^2, 8 s cruise, brake at 1 m/s^2, stop, twice (77 one-second intervals)."""
+    v = np.concatenate([[0, 0], np.linspace(0, 12, 16)[1:], np.full(8, 12.0), np.linspace(12, 0, 13)[1:], [0, 0]])
+    v = np.concatenate([v, v])
+    return Cycle("two_launches", np.arange(len(v), dtype=float), v, np.zeros(len(v)), np.full(len(v), "primary"))
+
+
+def test_thermal_dp_without_wall_heat_is_the_adiabatic_dp(truck):
+    """Limit case: with no wall heat transfer the two-state model conserves entropy, so starting on the isentrope
+    (the adiabatic model's temperature at the initial SOC) it must give the one-state adiabatic optimum."""
+    import dataclasses
+
+    c = launch_and_stop()
+    t0 = dataclasses.replace(truck, thermal=dataclasses.replace(truck.thermal, wall_conductance_w_k=0.0))
+    T0 = float(acc.adiabatic_temperature(t0.accumulator, t0.thermal, acc.specific_volume_from_soc(t0.accumulator,
+                                                                                                  0.3)))
+    th = D.solve_dp(t0, c, "thermal", 0.3, 0.3, D.DPOptions(soc_points=101, temperature_points=21),
+                    gas_temperature_initial_k=T0)
+    ad = D.solve_dp(t0, c, "adiabatic", 0.3, 0.3, D.DPOptions(soc_points=201))
+    assert th.total_cost == pytest.approx(ad.total_cost, rel=1e-3)
+    assert th.cost_to_go0 == pytest.approx(th.total_cost, rel=2e-3)
+    # the temperature state follows the isentrope along the way
+    T_ad = acc.adiabatic_temperature(t0.accumulator, t0.thermal, th.v)
+    assert np.max(np.abs(th.T_gas - T_ad)) < 0.5
+
+
+def test_thermal_dp_wall_heat_and_unreachable_window(truck):
+    c = launch_and_stop()
+    th = D.solve_dp(truck, c, "thermal", 0.3, 0.3, D.DPOptions(soc_points=101, temperature_points=21))
+    T_amb = truck.thermal.ambient_temperature_k
+    assert th.T_gas[0] == T_amb and np.max(th.T_gas) > T_amb + 5.0
+    # whenever the PM is declutched only wall heat acts: the gas relaxes toward ambient, never away from it
+    idle = th.x == 0
+    dev = np.abs(th.T_gas - T_amb)
+    assert idle.sum() > 20
+    assert np.all(dev[1:][idle] <= dev[:-1][idle] + 1e-9)
+    assert np.any(dev[1:][idle] < dev[:-1][idle] - 1e-3)
+    with pytest.raises(SolverFailure, match="infeasible_terminal_condition"):
+        D.solve_dp(truck, tiny_cycle(), "thermal", 0.0, 1.0,
+                   D.DPOptions(soc_points=51, stroke_points=5, temperature_points=5, terminal="window", window=0.01))
 
 
 def test_cycle_the_truck_cannot_follow_is_reported(truck):

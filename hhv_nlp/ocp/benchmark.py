@@ -98,7 +98,8 @@ class BenchmarkNLP:
     """The transcribed problem for one truck, cycle and fidelity; solve with :meth:`solve`."""
 
     def __init__(self, truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
-                 soc_final: float | None = None, options: BenchmarkOptions = BenchmarkOptions()):
+                 soc_final: float | None = None, options: BenchmarkOptions = BenchmarkOptions(),
+                 gas_temperature_initial_k: float | None = None):
         if options.transcription not in METHODS:
             raise ValueError(f"unknown transcription {options.transcription!r}; expected one of {METHODS}")
         if fidelity not in acc.FIDELITIES:
@@ -107,6 +108,8 @@ class BenchmarkNLP:
         self.truck, self.cycle, self.fidelity, self.options = truck, cycle, fidelity, options
         self.soc_initial = soc_initial
         self.soc_final = soc_initial if soc_final is None else soc_final
+        T_amb = truck.thermal.ambient_temperature_k
+        self.theta_initial = 1.0 if gas_temperature_initial_k is None else gas_temperature_initial_k / T_amb
         self.G = truck.driveline.n_gears
         self.nz = 5 + 2 * self.G
         self.nx = 2 if fidelity == "thermal" else 1
@@ -265,7 +268,7 @@ class BenchmarkNLP:
         lbS[0, 0] = ubS[0, 0] = self.soc_initial
         if nx == 2:
             lbS[1], ubS[1] = 0.6, 1.6  # gas temperature / ambient
-            lbS[1, 0] = ubS[1, 0] = 1.0  # starts at ambient
+            lbS[1, 0] = ubS[1, 0] = self.theta_initial  # ambient unless given
         if self.options.terminal == "window":
             lbS[0, N] = max(self.soc_final - self.options.window, 0.0)
             ubS[0, N] = min(self.soc_final + self.options.window, 1.0)
@@ -297,6 +300,8 @@ class BenchmarkNLP:
         N, nx, G = self.cycle.n_intervals, self.nx, self.G
         S = np.ones((nx, N + 1))
         S[0] = self.soc_initial
+        if nx == 2:
+            S[1] = self.theta_initial
         Z = np.zeros((self.nz, N))
         n_allowed = np.maximum(self.allowed.sum(axis=0), 1)
         Z[5:5 + G] = self.allowed / n_allowed
@@ -454,9 +459,9 @@ class BenchmarkNLP:
 
 def solve_benchmark(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
                     soc_final: float | None = None, options: BenchmarkOptions = BenchmarkOptions(),
-                    quiet: bool = True) -> BenchmarkSolution:
+                    quiet: bool = True, gas_temperature_initial_k: float | None = None) -> BenchmarkSolution:
     """Build and solve the benchmark NLP (see the module docstring)."""
-    nlp = BenchmarkNLP(truck, cycle, fidelity, soc_initial, soc_final, options)
+    nlp = BenchmarkNLP(truck, cycle, fidelity, soc_initial, soc_final, options, gas_temperature_initial_k)
     return nlp.solve(quiet=quiet)
 
 
