@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from hhv_nlp.cli import main
@@ -32,6 +33,10 @@ CASES = {
     "bad_fidelity": (GOOD + "model:\n  accumulator: polytropic\n", ["model.accumulator", "isothermal"]),
     "model_not_mapping": (GOOD + "model: thermal\n", ["key 'model'", "expected a mapping"]),
     "bad_powertrain": ("name: p\ntask: simulate\npowertrain: electric\n", ["key 'powertrain'"]),
+    "window_decreasing": (GOOD + "cycle_window_s: [300, 100]\n", ["cycle_window_s", "strictly increasing"]),
+    "window_outside": (GOOD + "cycle_window_s: [5000, 6000]\n", ["cycle_window_s", "at least two cycle nodes"]),
+    "benchmark_conventional": ("name: p\ntask: benchmark\npowertrain: conventional\n",
+                               ["key 'powertrain'", "hybrid"]),
 }
 
 
@@ -78,3 +83,15 @@ def test_console_script_exit_code_and_no_traceback(tmp_path):
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "design.engine_scale" in r.stderr
     assert not (tmp_path / "results").exists()
+
+
+def test_cycle_window_poses_the_problem_on_part_of_the_cycle(tmp_path):
+    from hhv_nlp.problem import load_problem
+
+    f = tmp_path / "w.yaml"
+    f.write_text(GOOD + "cycle_window_s: [100, 400]\n")
+    p = load_problem(f)
+    assert p.cycle.time_s[0] == 0.0 and p.cycle.time_s[-1] == 300.0
+    f.write_text(GOOD)
+    whole = load_problem(f).cycle
+    assert np.array_equal(p.cycle.speed_mps, whole.speed_mps[(whole.time_s >= 100) & (whole.time_s <= 400)])

@@ -1,0 +1,94 @@
+"""Power-management benchmark figures (not unit tests): DP against the NLP, and solver times and memory.
+
+    python benchmarks/pm_benchmark.py agreement   # NLP vs finest DP on cycle windows (minutes per window)
+    python benchmarks/pm_benchmark.py dp          # full-cycle DP times and peak memory (one case per process)
+
+Record the printed tables in docs/benchmark.md and docs/benchmarks.md with the date.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from hhv_nlp.cycles import Cycle, load_cycle
+from hhv_nlp.dp import DPOptions, solve_dp
+from hhv_nlp.models.powertrain import build_truck
+from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions
+from hhv_nlp.problem import load_problem
+
+WINDOWS = [("fmtv", 0, 300), ("nycc", 0, 300), ("wvu_city", 0, 300), ("cbd_truck", 0, 300)]
+
+
+def window(cycle: Cycle, t0: float, t1: float) -> Cycle:
+    keep = (cycle.time_s >= t0) & (cycle.time_s <= t1)
+    t = cycle.time_s[keep]
+    return Cycle(f"{cycle.name}[{t0:g}-{t1:g}]", t - t[0], cycle.speed_mps[keep], cycle.grade_rad[keep],
+                 cycle.segment[keep])
+
+
+def truck_of_benchmark():
+    p = load_problem("problems/dp_benchmark.yaml")
+    return build_truck(p.vehicle, p.design)
+
+
+def agreement(fidelities: list[str]) -> None:
+    truck = truck_of_benchmark()
+    print("| cycle window | fidelity | DP grid | DP cost [g] | NLP relaxed [g] | NLP integer [g] | gap [%] | "
+          "gears equal [%] | NLP build + solve [s] | DP [s] |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name, t0, t1 in WINDOWS:
+        c = window(load_cycle(name), t0, t1)
+        for fid in fidelities:
+            opts = DPOptions(soc_points=801) if fid != "thermal" else DPOptions(soc_points=201, temperature_points=41)
+            dp = solve_dp(truck, c, fid, 0.5, 0.5, opts)
+            t = time.perf_counter()
+            nlp = BenchmarkNLP(truck, c, fid, 0.5, 0.5, BenchmarkOptions()).solve()
+            t_nlp = time.perf_counter() - t
+            moving = c.v_mean > 1e-3
+            grid = f"{opts.soc_points}" + (f" x {opts.temperature_points}" if fid == "thermal" else "")
+            print(f"| {c.name} | {fid} | {grid} | {dp.total_cost:.2f} | {nlp.relaxed_cost:.2f} | "
+                  f"{nlp.total_cost:.2f} | {100 * (nlp.total_cost / dp.total_cost - 1):+.2f} | "
+                  f"{100 * np.mean(nlp.gear[moving] == dp.gear[moving]):.1f} | {t_nlp:.1f} | {dp.seconds:.1f} |",
+                  flush=True)
+
+
+def dp_case(fidelity: str, soc_points: int, temperature_points: int) -> None:
+    truck = truck_of_benchmark()
+    c = load_cycle("fmtv")
+    sol = solve_dp(truck, c, fidelity, 0.5, 0.5, DPOptions(soc_points=soc_points,
+                                                          temperature_points=temperature_points))
+    peak_gib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
+    grid = f"{soc_points}" + (f" x {temperature_points}" if fidelity == "thermal" else "")
+    print(f"| DP {fidelity}, {grid}, FMTV duty cycle (2140 stages) | {sol.seconds:.1f} | {peak_gib:.2f} | "
+          f"{sol.fuel_g.sum():.2f} |", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("what", choices=("agreement", "dp", "dp-case"))
+    ap.add_argument("--fidelity", nargs="*", default=["adiabatic", "thermal"])
+    ap.add_argument("--case", nargs=3, default=None)
+    args = ap.parse_args()
+    if args.what == "agreement":
+        print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
+        agreement(args.fidelity)
+    elif args.what == "dp":
+        print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
+        print("| case | solve [s] | peak memory of the process [GiB] | fuel [g] |")
+        print("|---|---|---|---|")
+        for case in (("adiabatic", 201, 21), ("thermal", 101, 21)):
+            subprocess.run([sys.executable, __file__, "dp-case", "--case", *map(str, case)], check=True)
+    else:
+        fid, ns, nt = args.case
+        dp_case(fid, int(ns), int(nt))
+
+
+if __name__ == "__main__":
+    main()
