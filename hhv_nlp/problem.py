@@ -314,6 +314,7 @@ BENCHMARK_SPEC = {
     "tol": Field("number", 1e-6, lo=1e-12, hi=1.0),
     "rounding_passes": Field("int", 4, lo=1, hi=50),
     "relaxed_only": Field("bool", False),
+    "warm_start": Field("str", "none", choices=("none", "rules")),
 }
 GRADEABILITY_SPEC = {
     "grades_percent": Field("numbers", [2.0, 3.0], lo=0.0, hi=40.0, min_length=1),

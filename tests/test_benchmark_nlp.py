@@ -105,6 +105,17 @@ def test_thermal_nlp_and_thermal_dp_agree_on_a_short_cycle(truck):
     assert np.max(np.abs(nlp.T_gas - dp.T_gas)) < 10.0  # both heat and cool the gas alike
 
 
+def test_warm_start_from_the_rules_is_only_a_starting_point(truck):
+    c = two_launches()
+    nlp = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions(warm_start="rules"))
+    guess = nlp.rules_guess()
+    S, Z = nlp._split(guess)
+    assert S[0, 0] == pytest.approx(0.3) and np.any(Z[0] > 0)  # the rules' SOC and strokes
+    sol = nlp.solve()
+    assert sol.relaxed_cost <= sol.total_cost + 1e-9
+    assert np.isfinite(sol.total_cost) and sol.soc[-1] == pytest.approx(0.3, abs=2e-3)
+
+
 def test_unreachable_final_soc_is_reported_with_ipopt_status(truck):
     c = Cycle("tiny", np.arange(7.0), np.array([0, 1, 2, 3, 2.5, 1, 0.0]), np.zeros(7), np.full(7, "secondary"))
     with pytest.raises(SolverFailure, match="IPOPT status (Infeasible_Problem_Detected|Restoration_Failed)"):

@@ -51,6 +51,7 @@ from hhv_nlp.cycles import Cycle
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import gas
 from hhv_nlp.models import pump_motor as pm
+from hhv_nlp.models.driveline import transmit
 from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure, ipopt_options
 from hhv_nlp.ocp.transcription import METHODS, interval_defect
@@ -72,6 +73,7 @@ class BenchmarkOptions:
     max_iter: int = 3000
     clutch_smoothing: tuple[float, ...] = (0.3, 0.1, 0.03, 0.01)
     relaxed_only: bool = False
+    warm_start: str = "none"  # none | rules (a baseline-rules simulation as the first guess)
 
 
 @dataclass
@@ -309,6 +311,37 @@ class BenchmarkNLP:
         Z[I_B] = np.where(self.moving, np.maximum(-self.T_req, 0.0) / KNM, 0.0)
         return self._join(S, Z)
 
+    def rules_guess(self) -> np.ndarray:
+        """Initial guess from a simulation with the baseline rules (option ``warm_start: rules``): their SOC (and
+        gas temperature), strokes, clutch and gears. Only a starting point: the NLP optimises from it."""
+        from hhv_nlp.simulate import simulate_hybrid
+
+        truck, G = self.truck, self.G
+        T_amb = truck.thermal.ambient_temperature_k
+        ts = simulate_hybrid(truck, self.cycle, self.fidelity, self.soc_initial,
+                             T_initial_k=self.theta_initial * T_amb).timeseries
+        S, Z = self._split(self.initial_guess())
+        S[0, :-1] = ts["soc"].to_numpy()
+        S[0, -1] = S[0, -2]
+        if self.nx == 2:
+            S[1, :-1] = ts["gas_temperature_k"].to_numpy() / T_amb
+            S[1, -1] = S[1, -2]
+        x = np.where(self.ratio > 0, ts["pm_displacement_fraction"].to_numpy(), 0.0)
+        Z[I_XP], Z[I_XM] = np.maximum(x, 0.0), np.maximum(-x, 0.0)
+        Z[I_E] = (x != 0).astype(float)
+        T_pm = np.where(self.ratio > 0, transmit(ts["pm_torque_nm"].to_numpy(), self.ratio,
+                                                 truck.pm.box_efficiency), 0.0)
+        Z[I_TPM] = T_pm / KNM
+        share = np.maximum(self.T_req - T_pm, 0.0)
+        Z[I_B] = np.where(self.moving, np.maximum(-(self.T_req - T_pm), 0.0), 0.0) / KNM
+        gears = ts["gear"].to_numpy().astype(int)
+        onehot = ((np.arange(1, G + 1)[:, None] == gears[None, :]) & self.allowed).astype(float)
+        onehot[:, onehot.sum(axis=0) == 0] = (self.allowed / np.maximum(self.allowed.sum(axis=0), 1))[
+            :, onehot.sum(axis=0) == 0]
+        Z[5:5 + G] = onehot
+        Z[5 + G:] = np.maximum(self.allowed * share / KNM, self.Tg_min)
+        return self._join(S, Z)
+
     # ------------------------------------------------------------------ solving
     def _solver(self, quiet: bool):
         """IPOPT instances (quiet / printing), built on first use."""
@@ -349,7 +382,8 @@ class BenchmarkNLP:
 
         Raises SolverFailure when IPOPT does not succeed."""
         lbx, ubx = self.bounds()
-        x0 = self.initial_guess() if x0 is None else x0
+        if x0 is None:
+            x0 = self.rules_guess() if self.options.warm_start == "rules" else self.initial_guess()
         sol, stats, t_solve = self._run(x0, lbx, ubx, "relaxed gears and clutch", quiet)
         iterations = int(stats.get("iter_count", 0))
         x = np.asarray(sol["x"]).ravel()
