@@ -21,6 +21,7 @@ from hhv_nlp.cycles import Cycle, load_cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions
+from hhv_nlp.ocp.ipopt import SolverFailure
 from hhv_nlp.problem import load_problem
 
 WINDOWS = [("fmtv", 0, 300), ("nycc", 0, 300), ("wvu_city", 0, 300), ("cbd_truck", 0, 300)]
@@ -49,14 +50,19 @@ def agreement(fidelities: list[str]) -> None:
             opts = DPOptions(soc_points=801) if fid != "thermal" else DPOptions(soc_points=201, temperature_points=41)
             dp = solve_dp(truck, c, fid, 0.5, 0.5, opts)
             t = time.perf_counter()
-            nlp = BenchmarkNLP(truck, c, fid, 0.5, 0.5, BenchmarkOptions()).solve()
+            try:
+                nlp = BenchmarkNLP(truck, c, fid, 0.5, 0.5, BenchmarkOptions()).solve()
+            except SolverFailure as err:
+                print(f"| {c.name} | {fid} | | {dp.total_cost:.2f} | NLP failed: {err} | | | | | {dp.seconds:.1f} |",
+                      flush=True)
+                continue
             t_nlp = time.perf_counter() - t
             moving = c.v_mean > 1e-3
             grid = f"{opts.soc_points}" + (f" x {opts.temperature_points}" if fid == "thermal" else "")
             print(f"| {c.name} | {fid} | {grid} | {dp.total_cost:.2f} | {nlp.relaxed_cost:.2f} | "
                   f"{nlp.total_cost:.2f} | {100 * (nlp.total_cost / dp.total_cost - 1):+.2f} | "
-                  f"{100 * np.mean(nlp.gear[moving] == dp.gear[moving]):.1f} | {t_nlp:.1f} | {dp.seconds:.1f} |",
-                  flush=True)
+                  f"{100 * np.mean(nlp.gear[moving] == dp.gear[moving]):.1f} | {t_nlp:.1f} | {dp.seconds:.1f} |"
+                  + (f" {'; '.join(nlp.notes)}" if nlp.notes else ""), flush=True)
 
 
 def dp_case(fidelity: str, soc_points: int, temperature_points: int) -> None:

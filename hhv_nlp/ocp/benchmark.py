@@ -74,6 +74,7 @@ class BenchmarkOptions:
     clutch_smoothing: tuple[float, ...] = (0.3, 0.1, 0.03, 0.01)
     relaxed_only: bool = False
     warm_start: str = "none"  # none | rules (a baseline-rules simulation as the first guess)
+    continuation_max_iter: int = 1500  # a continuation step that needs more is abandoned (rounding goes on)
 
 
 @dataclass
@@ -94,6 +95,7 @@ class BenchmarkSolution:
     build_seconds: float
     solve_seconds: float
     status: str
+    notes: tuple[str, ...] = ()
 
 
 class BenchmarkNLP:
@@ -113,6 +115,7 @@ class BenchmarkNLP:
         T_amb = truck.thermal.ambient_temperature_k
         self.theta_initial = 1.0 if gas_temperature_initial_k is None else gas_temperature_initial_k / T_amb
         self.G = truck.driveline.n_gears
+        self.notes: list[str] = []  # steps of the heuristic that did not succeed (reported in the results)
         self.nz = 5 + 2 * self.G
         self.nx = 2 if fidelity == "thermal" else 1
         self._parameters()
@@ -343,16 +346,17 @@ class BenchmarkNLP:
         return self._join(S, Z)
 
     # ------------------------------------------------------------------ solving
-    def _solver(self, quiet: bool):
-        """IPOPT instances (quiet / printing), built on first use."""
-        if quiet not in self._solvers:
-            self._solvers[quiet] = ca.nlpsol("benchmark", "ipopt", self._nlp,
-                                             ipopt_options(quiet, self.options.max_iter, self.options.tol))
-        return self._solvers[quiet]
+    def _solver(self, quiet: bool, max_iter: int | None = None):
+        """IPOPT instances (quiet / printing, iteration limit), built on first use."""
+        key = (quiet, max_iter or self.options.max_iter)
+        if key not in self._solvers:
+            self._solvers[key] = ca.nlpsol("benchmark", "ipopt", self._nlp,
+                                           ipopt_options(quiet, key[1], self.options.tol))
+        return self._solvers[key]
 
-    def _run(self, x0, lbx, ubx, what: str, quiet: bool, eps: float | None = None):
+    def _run(self, x0, lbx, ubx, what: str, quiet: bool, eps: float | None = None, max_iter: int | None = None):
         """One IPOPT solve from ``x0``; ``eps`` switches the clutch smoothing on."""
-        solver = self._solver(quiet)
+        solver = self._solver(quiet, max_iter)
         if not quiet:
             print(f"  benchmark NLP: {what}")
         args = dict(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg,
@@ -381,6 +385,7 @@ class BenchmarkNLP:
         """Relaxed solve, clutch continuation, rounding and integer re-solves (module docstring).
 
         Raises SolverFailure when IPOPT does not succeed."""
+        self.notes = []
         lbx, ubx = self.bounds()
         if x0 is None:
             x0 = self.rules_guess() if self.options.warm_start == "rules" else self.initial_guess()
@@ -396,13 +401,23 @@ class BenchmarkNLP:
             S, Z = self._split(lbs)
             Z[I_E] = self.ratio > 0  # e is not used while smoothing; fixed so x+ + x- <= 1
             lbs = self._join(S, Z)
+            threshold = 1e-3  # the relaxed solution's own strokes if no continuation step succeeds
             for eps in self.options.clutch_smoothing:
-                sol, stats, t = self._run(x, lbs, ubx, f"clutch smoothed over eps = {eps:g}", quiet, eps)
+                try:
+                    sol, stats, t = self._run(x, lbs, ubx, f"clutch smoothed over eps = {eps:g}", quiet, eps,
+                                              min(self.options.max_iter, self.options.continuation_max_iter))
+                except SolverFailure as err:
+                    # a continuation step only improves the rounding: keep the last solved step and go on
+                    self.notes.append(f"clutch continuation stopped at eps = {eps:g}: IPOPT {err.status}")
+                    if not quiet:
+                        print(f"  benchmark NLP: {self.notes[-1]}; rounding from the last solved step")
+                    break
                 t_solve += t
                 iterations += int(stats.get("iter_count", 0))
                 x = np.asarray(sol["x"]).ravel()
+                threshold = eps
             _, Z = self._split(x)
-            engaged = np.maximum((Z[I_XP] + Z[I_XM]) > self.options.clutch_smoothing[-1], self.needs_pm)
+            engaged = np.maximum((Z[I_XP] + Z[I_XM]) > threshold, self.needs_pm)
             engaged = engaged.astype(float) * (self.ratio > 0)
             # the clutch first, gears still relaxed (the gear that is best depends on the PM torque)
             lbx, ubx = self.bounds(None, engaged)
@@ -424,9 +439,9 @@ class BenchmarkNLP:
                 except SolverFailure as err:
                     if best is None:
                         raise
+                    self.notes.append(f"integer pass {passes}: IPOPT {err.status}; the best earlier pass is kept")
                     if not quiet:  # a later pass is an improvement attempt; the best solved pass stands
-                        print(f"  benchmark NLP: pass {passes} ended without a solution ({err.status}); "
-                              "keeping the best integer solution")
+                        print(f"  benchmark NLP: {self.notes[-1]}")
                     sol = None
                 if sol is not None:
                     t_solve += t
@@ -488,7 +503,7 @@ class BenchmarkNLP:
                                  engaged=np.round(Z[I_E]), gear=gear, fuel_g=fuel, total_cost=float(sol["f"]),
                                  relaxed_cost=relaxed_cost, relaxed_fuel_g=relaxed_fuel, rounding_passes=passes,
                                  iterations=iterations, build_seconds=self.build_seconds, solve_seconds=t_solve,
-                                 status=status)
+                                 status=status, notes=tuple(self.notes))
 
 
 def solve_benchmark(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
@@ -516,6 +531,7 @@ def benchmark_results(truck: Truck, cycle: Cycle, sol: BenchmarkSolution, fideli
         "integrality_gap_percent": 100.0 * (sol.total_cost - sol.relaxed_cost) / sol.relaxed_cost,
         "rounding_passes": sol.rounding_passes,
         "pm_engaged_intervals": int(np.sum(sol.engaged)),
+        "heuristic_notes": list(sol.notes),
         "options": asdict(options),
         "solver": {"name": "IPOPT", "status": sol.status, "iterations": sol.iterations,
                    "build_seconds": sol.build_seconds, "solve_seconds": sol.solve_seconds},
