@@ -421,10 +421,15 @@ class BenchmarkNLP:
             engaged = engaged.astype(float) * (self.ratio > 0)
             # the clutch first, gears still relaxed (the gear that is best depends on the PM torque)
             lbx, ubx = self.bounds(None, engaged)
-            sol, stats, t = self._run(x, lbx, ubx, "clutch fixed, gears relaxed", quiet)
-            t_solve += t
-            iterations += int(stats.get("iter_count", 0))
-            x = np.asarray(sol["x"]).ravel()
+            try:
+                sol, stats, t = self._run(x, lbx, ubx, "clutch fixed, gears relaxed", quiet)
+                t_solve += t
+                iterations += int(stats.get("iter_count", 0))
+                x = np.asarray(sol["x"]).ravel()
+            except SolverFailure as err:  # the gears are then chosen at the continuation's PM torque
+                self.notes.append(f"clutch-fixed relaxed solve: IPOPT {err.status}; gears from the last step")
+                if not quiet:
+                    print(f"  benchmark NLP: {self.notes[-1]}")
             _, Z = self._split(x)
             gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM)
             stroke = None
