@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 from hhv_nlp import __version__
@@ -49,26 +50,32 @@ def run_problem(problem, quiet: bool = False):
     if problem.task == "dp":
         from dataclasses import replace
 
-        from hhv_nlp.dp import DPOptions, dp_results, solve_dp
+        from hhv_nlp.dp import DPOptions, dp_results, solve_dp, stage_tables
 
         o = problem.solver
         soc_f = problem.soc_final if problem.soc_final is not None else problem.soc_initial
         opts = DPOptions(o["soc_points"], o["stroke_points"], o["torque_points"], o["terminal"], o["alpha_kg"],
                          o["window"], temperature_points=o["temperature_points"])
         sweep = None
+        # the per-stage engine tables do not depend on the state grid: computed once for the sweep and the run
+        t_tables = time.perf_counter()
+        stages = stage_tables(truck, problem.cycle, opts)
+        t_tables = time.perf_counter() - t_tables
         if o["sweep_soc_points"]:
             sweep = []
             for n in o["sweep_soc_points"]:
                 s_ = solve_dp(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f,
-                              replace(opts, soc_points=int(n)), quiet=True)
+                              replace(opts, soc_points=int(n)), quiet=True, stages=stages)
                 row = {"soc_points": int(n), "fuel_g": float(s_.fuel_g.sum()), "total_cost_g": s_.total_cost,
                        "soc_final": float(s_.soc[-1]), "seconds": s_.seconds}
                 sweep.append(row)
                 if not quiet:
                     print(f"  dp sweep: {n} SOC points: fuel {row['fuel_g']:.2f} g, SOC_N {row['soc_final']:.4f}, "
                           f"{row['seconds']:.1f} s")
-        sol = solve_dp(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f, opts, quiet)
-        res = dp_results(truck, problem.cycle, sol, problem.accumulator_fidelity, problem.name, opts, soc_f, sweep)
+        sol = solve_dp(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f, opts, quiet,
+                       stages=stages)
+        res = dp_results(truck, problem.cycle, sol, problem.accumulator_fidelity, problem.name, opts, soc_f, sweep,
+                         build_seconds=t_tables)
         return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
     if problem.task == "benchmark":
         from hhv_nlp.ocp.benchmark import BenchmarkOptions, benchmark_results, solve_benchmark
@@ -107,7 +114,9 @@ def _paragraph(summary: dict) -> str:
             f"{s['mean_bsfc_g_kwh']:.0f} g/kWh, braking energy {s['braking_energy_kj'] / 1e3:.1f} MJ, "
             f"{s['shifts']} shifts, {s.get('trace_miss_intervals', 0)} intervals where the trace could not be "
             "followed; "
-            f"solved in {s['solver']['solve_seconds']:.2f} s." + extra)
+            f"solved in {s['solver']['solve_seconds']:.2f} s"
+            + (f" (+ {s['solver']['build_seconds']:.2f} s build)" if s['solver'].get('build_seconds') else "")
+            + "." + extra)
 
 
 def cmd_solve(args) -> int:

@@ -182,7 +182,7 @@ def torque_grids(truck: Truck, cycle: Cycle, n_u: int) -> tuple[np.ndarray, np.n
     return grid, ratio, w_pm
 
 
-def _stages(truck: Truck, cycle: Cycle, options: DPOptions):
+def stage_tables(truck: Truck, cycle: Cycle, options: DPOptions):
     """The state-independent part, once per cycle: PM-torque grids, best-gear fuel tables, box ratio and speed."""
     N = cycle.n_intervals
     grid, ratio, w_pm = torque_grids(truck, cycle, options.torque_points)
@@ -215,11 +215,13 @@ def _terminal_cost(options: DPOptions, soc_f: float):
 
 def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
              soc_final: float | None = None, options: DPOptions = DPOptions(), quiet: bool = True,
-             gas_temperature_initial_k: float | None = None) -> DPSolution:
+             gas_temperature_initial_k: float | None = None, stages: tuple | None = None) -> DPSolution:
     """Backward recursion and forward re-optimisation; see the module docstring. ``thermal``: the gas starts at
-    ``gas_temperature_initial_k`` (default ambient, a soaked truck)."""
+    ``gas_temperature_initial_k`` (default ambient, a soaked truck). ``stages``: the state-independent tables of
+    :func:`stage_tables` for this truck, cycle and ``torque_points``, to reuse them across a grid sweep."""
     if fidelity == "thermal":
-        return _solve_dp_thermal(truck, cycle, soc_initial, soc_final, options, quiet, gas_temperature_initial_k)
+        return _solve_dp_thermal(truck, cycle, soc_initial, soc_final, options, quiet, gas_temperature_initial_k,
+                                 stages)
     if fidelity not in ("isothermal", "adiabatic"):
         raise ValueError(f"unknown accumulator fidelity {fidelity!r}; expected one of {acc.FIDELITIES}")
     t0 = time.perf_counter()
@@ -230,7 +232,7 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
     T_table = None
     if fidelity == "adiabatic":
         T_table = acc.isentrope_nodes(ad, truck.thermal)
-    grid, ratio, w_pm, fuel, gear, T_req = _stages(truck, cycle, options)
+    grid, ratio, w_pm, fuel, gear, T_req = stages if stages is not None else stage_tables(truck, cycle, options)
     x_grid = np.linspace(-1.0, 1.0, options.stroke_points)
     soc_g = np.linspace(0.0, 1.0, options.soc_points)
     v_g = acc.specific_volume_from_soc(ad, soc_g)
@@ -296,8 +298,9 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
 
 
 def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, problem_name: str, options: DPOptions,
-               soc_final_target: float, sweep: list | None = None):
-    """Results in the common schema (``hhv_nlp/pm_results.py``) with the DP's grid and sweep."""
+               soc_final_target: float, sweep: list | None = None, build_seconds: float = 0.0):
+    """Results in the common schema (``hhv_nlp/pm_results.py``) with the DP's grid and sweep. ``build_seconds``:
+    time of the per-stage tables when they were computed outside :func:`solve_dp` (then not in its seconds)."""
     import pandas as pd
 
     from hhv_nlp.pm_results import power_management_results
@@ -320,7 +323,7 @@ def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, probl
                      "temperature_range_k": list(temperature_range(truck)),
                      "temperature_clamps": sol.temperature_clamps} if fidelity == "thermal" else {})},
         "solver": {"name": "dynamic programming", "status": "ok", "iterations": cycle.n_intervals,
-                   "build_seconds": 0.0, "solve_seconds": sol.seconds},
+                   "build_seconds": build_seconds, "solve_seconds": sol.seconds},
     }
     extra = {}
     if sweep:
@@ -384,14 +387,15 @@ def _interp2_finite(sq: np.ndarray, Tq: np.ndarray, soc_g: np.ndarray, T_g: np.n
 
 
 def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final: float | None,
-                      options: DPOptions, quiet: bool, T_initial: float | None = None) -> DPSolution:
+                      options: DPOptions, quiet: bool, T_initial: float | None = None,
+                      stages: tuple | None = None) -> DPSolution:
     """Backward recursion on the (SOC, T) grid and a forward pass at the exact state (module docstring)."""
     t0 = time.perf_counter()
     soc_f = soc_initial if soc_final is None else soc_final
     ad, T_amb = truck.accumulator, truck.thermal.ambient_temperature_k
     T_start = T_amb if T_initial is None else float(T_initial)
     N = cycle.n_intervals
-    grid, ratio, w_pm, fuel, gear, T_req = _stages(truck, cycle, options)
+    grid, ratio, w_pm, fuel, gear, T_req = stages if stages is not None else stage_tables(truck, cycle, options)
     x_grid = np.linspace(-1.0, 1.0, options.stroke_points)
     soc_g = np.linspace(0.0, 1.0, options.soc_points)
     T_lo, T_hi = temperature_range(truck)
