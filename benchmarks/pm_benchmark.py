@@ -39,12 +39,14 @@ def truck_of_benchmark():
     return build_truck(p.vehicle, p.design)
 
 
-def agreement(fidelities: list[str]) -> None:
+def agreement(fidelities: list[str], cycles: list[str] | None = None) -> None:
     truck = truck_of_benchmark()
     print("| cycle window | fidelity | DP grid | DP cost [g] | NLP relaxed [g] | NLP integer [g] | gap [%] | "
           "gears equal [%] | NLP build + solve [s] | DP [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name, t0, t1 in WINDOWS:
+        if cycles and name not in cycles:
+            continue
         c = window(load_cycle(name), t0, t1)
         for fid in fidelities:
             opts = DPOptions(soc_points=801) if fid != "thermal" else DPOptions(soc_points=201, temperature_points=41)
@@ -81,10 +83,11 @@ def main() -> None:
     ap.add_argument("what", choices=("agreement", "dp", "dp-case"))
     ap.add_argument("--fidelity", nargs="*", default=["adiabatic", "thermal"])
     ap.add_argument("--case", nargs=3, default=None)
+    ap.add_argument("--cycles", nargs="*", default=None, help="only these cycles of the window list")
     args = ap.parse_args()
     if args.what == "agreement":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
-        agreement(args.fidelity)
+        agreement(args.fidelity, args.cycles)
     elif args.what == "dp":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
         print("| case | solve [s] | peak memory of the process [GiB] | fuel [g] |")
