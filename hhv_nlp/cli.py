@@ -137,6 +137,8 @@ def cmd_solve(args) -> int:
 
 
 def _warn_failed_limits(summary: dict) -> None:
+    for note in summary.get("heuristic_notes", []):
+        print(f"note: {note} (the result is the best integer solution found; see docs/benchmark.md)")
     for r in summary.get("cases", []) + summary.get("grades", []):
         if not r.get("meets_limit", True):
             print("note: a performance requirement is not met (see above)")

@@ -1,6 +1,9 @@
 # The optimal power-management benchmark as a direct-collocation NLP (paper §8, docs/benchmark.md) at the Table 3
 # start-#1 design: the problem of problems/dp_benchmark.yaml (design, cycle, fidelity, SOC, terminal penalty),
 # with task benchmark instead of dp. Replace the cycle by any CSV file to pose the same problem to both.
+# Known limitation (2026-12-14): on the full 2140 s cycle the relaxed solve does not converge within IPOPT's
+# 3000 iterations (about 26 min) and the run ends with that status; the 300 s part (nlp_benchmark_part.yaml)
+# solves in about 2.5 min. See docs/benchmark.md, "What is not done".
 name: nlp_benchmark
 task: benchmark
 powertrain: hybrid

@@ -1,5 +1,8 @@
 # The benchmark NLP with the thermal accumulator (gas temperature a second state, wall heat transfer): the
 # fidelity variant of problems/nlp_benchmark.yaml. The DP does not solve this fidelity yet (docs/benchmark.md).
+# Known limitation (2026-12-14): on the full 2140 s cycle the relaxed solve does not converge within IPOPT's
+# 3000 iterations (about 26 min) and the run ends with that status; the 300 s part (nlp_benchmark_part.yaml)
+# solves in about 2.5 min. See docs/benchmark.md, "What is not done".
 name: nlp_benchmark_thermal
 task: benchmark
 powertrain: hybrid
