@@ -69,7 +69,7 @@ class BenchmarkOptions:
     alpha_kg: float = 50.0
     window: float = 0.01
     tol: float = 1e-6
-    rounding_passes: int = 8
+    rounding_passes: int = 4
     max_iter: int = 3000
     clutch_smoothing: tuple[float, ...] = (0.3, 0.1, 0.03, 0.01)
     relaxed_only: bool = False
@@ -384,7 +384,8 @@ class BenchmarkNLP:
     def solve(self, quiet: bool = True, x0: np.ndarray | None = None) -> BenchmarkSolution:
         """Relaxed solve, clutch continuation, rounding and integer re-solves (module docstring).
 
-        Raises SolverFailure when IPOPT does not succeed."""
+        Raises SolverFailure with IPOPT's status when the relaxed solve or the first integer solve fails (no
+        number is returned then); a failed continuation step or later pass is recorded in ``notes`` instead."""
         self.notes = []
         lbx, ubx = self.bounds()
         if x0 is None:
