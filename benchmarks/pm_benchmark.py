@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from hhv_nlp.cycles import Cycle, load_cycle
+from hhv_nlp.cycles import load_cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions
@@ -25,13 +25,6 @@ from hhv_nlp.ocp.ipopt import SolverFailure
 from hhv_nlp.problem import load_problem
 
 WINDOWS = [("fmtv", 0, 300), ("nycc", 0, 300), ("wvu_city", 0, 300), ("cbd_truck", 0, 300)]
-
-
-def window(cycle: Cycle, t0: float, t1: float) -> Cycle:
-    keep = (cycle.time_s >= t0) & (cycle.time_s <= t1)
-    t = cycle.time_s[keep]
-    return Cycle(f"{cycle.name}[{t0:g}-{t1:g}]", t - t[0], cycle.speed_mps[keep], cycle.grade_rad[keep],
-                 cycle.segment[keep])
 
 
 def truck_of_benchmark():
@@ -47,7 +40,7 @@ def agreement(fidelities: list[str], cycles: list[str] | None = None) -> None:
     for name, t0, t1 in WINDOWS:
         if cycles and name not in cycles:
             continue
-        c = window(load_cycle(name), t0, t1)
+        c = load_cycle(name).window(t0, t1)
         for fid in fidelities:
             opts = DPOptions(soc_points=801) if fid != "thermal" else DPOptions(soc_points=201, temperature_points=41)
             dp = solve_dp(truck, c, fid, 0.5, 0.5, opts)

@@ -112,6 +112,16 @@ class Cycle:
             "segment_shares": self.segment_shares(),
         }
 
+    def window(self, t0: float, t1: float) -> Cycle:
+        """The nodes with t0 <= t <= t1 [s], time restarting at 0; CycleError if fewer than two remain."""
+        keep = (self.time_s >= t0 - 1e-9) & (self.time_s <= t1 + 1e-9)
+        if keep.sum() < 2:
+            raise CycleError(f"expected a window with at least two cycle nodes inside [0, {self.time_s[-1]:g}] s, "
+                             f"got [{t0:g}, {t1:g}]")
+        t = self.time_s[keep]
+        return Cycle(f"{self.name}[{t[0]:g}-{t[-1]:g} s]", t - t[0], self.speed_mps[keep], self.grade_rad[keep],
+                     self.segment[keep])
+
 
 def load_cycle(spec: str, base_dir: Path | None = None) -> Cycle:
     """Load a built-in cycle by name (see ``BUILTIN_CYCLES``) or a CSV file.

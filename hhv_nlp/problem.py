@@ -256,7 +256,10 @@ def load_problem(path: str | Path) -> Problem:
     except CycleError as exc:
         raise ProblemError(f"{src}: key 'cycle': {exc}") from None
     if p["cycle_window_s"] is not None:
-        cycle = _cycle_window(cycle, *p["cycle_window_s"], src)
+        try:
+            cycle = cycle.window(*p["cycle_window_s"])
+        except CycleError as exc:
+            raise ProblemError(f"{src}: key 'cycle_window_s': {exc}") from None
     _check_segments(cycle, vehicle, src, p["cycle"])
     if p["output"] is not None:
         out = Path(p["output"])
@@ -360,17 +363,6 @@ def _solver_options(p: dict, design: dict, src: str) -> dict:
             raise ProblemError(f"{src}: key 'powertrain': task dp optimises the hybrid's power split (hybrid)")
         return o
     return validate(raw, {}, src, "solver.")
-
-
-def _cycle_window(cycle: Cycle, t0: float, t1: float, src: str) -> Cycle:
-    """The nodes of ``cycle`` with t0 <= t <= t1, time restarting at 0 (key ``cycle_window_s``)."""
-    keep = (cycle.time_s >= t0 - 1e-9) & (cycle.time_s <= t1 + 1e-9)
-    if keep.sum() < 2:
-        raise ProblemError(f"{src}: key 'cycle_window_s': expected a window with at least two cycle nodes inside "
-                           f"[0, {cycle.time_s[-1]:g}] s, got [{t0:g}, {t1:g}]")
-    t = cycle.time_s[keep]
-    return Cycle(f"{cycle.name}[{t[0]:g}-{t[-1]:g} s]", t - t[0], cycle.speed_mps[keep], cycle.grade_rad[keep],
-                 cycle.segment[keep])
 
 
 def _check_segments(cycle: Cycle, vehicle: dict, src: str, spec: str) -> None:
