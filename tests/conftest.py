@@ -22,3 +22,32 @@ def conventional_truck(fmtv_vehicle):
 @pytest.fixture(scope="session")
 def fmtv_cycle():
     return load_cycle("fmtv")
+
+
+@pytest.fixture(scope="session")
+def launch_cycle():
+    """0 -> 12 m/s at 0.8 m/s^2, 8 s cruise, brake at 1 m/s^2, stop; twice (77 one-second intervals)."""
+    import numpy as np
+
+    from hhv_nlp.cycles import Cycle
+
+    v = np.concatenate([[0, 0], np.linspace(0, 12, 16)[1:], np.full(8, 12.0), np.linspace(12, 0, 13)[1:], [0, 0]])
+    v = np.concatenate([v, v])
+    return Cycle("two_launches", np.arange(len(v), dtype=float), v, np.zeros(len(v)), np.full(len(v), "primary"))
+
+
+@pytest.fixture
+def solve_cli(tmp_path):
+    """Write a problem file, run ``hhv-nlp solve`` on it into ``tmp_path/res``; returns (summary, output folder)."""
+    import json
+
+    from hhv_nlp.cli import main
+
+    def run(text: str):
+        prob = tmp_path / "problem.yaml"
+        prob.write_text(text)
+        out = tmp_path / "res"
+        assert main(["solve", str(prob), "--out", str(out), "--quiet"]) == 0
+        return json.loads((out / "summary.json").read_text()), out
+
+    return run

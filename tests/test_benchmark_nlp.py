@@ -1,7 +1,6 @@
 """The direct-collocation benchmark NLP: against the DP, relaxed bound, transcription order, infeasible demands."""
 
 import copy
-import json
 
 import casadi as ca
 import numpy as np
@@ -23,16 +22,9 @@ def truck(fmtv_vehicle):
     return build_truck(copy.deepcopy(fmtv_vehicle), fmtv_vehicle["design"])
 
 
-def two_launches() -> Cycle:
-    """0 -> 12 m/s at 0.8 m/s^2, cruise, brake at 1 m/s^2, stop; twice (77 one-second intervals)."""
-    v = np.concatenate([[0, 0], np.linspace(0, 12, 16)[1:], np.full(8, 12.0), np.linspace(12, 0, 13)[1:], [0, 0]])
-    v = np.concatenate([v, v])
-    return Cycle("two_launches", np.arange(len(v), dtype=float), v, np.zeros(len(v)), np.full(len(v), "primary"))
-
-
 @pytest.fixture(scope="module")
-def solved(truck):
-    c = two_launches()
+def solved(truck, launch_cycle):
+    c = launch_cycle
     nlp = solve_benchmark(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions())
     dp = solve_dp(truck, c, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801))
     return c, nlp, dp
@@ -85,8 +77,8 @@ def test_nlp_model_reproduces_the_dp_trajectory(truck, solved):
     assert fuel.sum() == pytest.approx(dp.fuel_g.sum(), rel=2e-3)
 
 
-def test_thermal_fidelity_solves_and_heats_the_gas(truck):
-    c = two_launches()
+def test_thermal_fidelity_solves_and_heats_the_gas(truck, launch_cycle):
+    c = launch_cycle
     sol = solve_benchmark(truck, c, "thermal", 0.3, 0.3, BenchmarkOptions(relaxed_only=True))
     assert sol.relaxed_cost <= sol.total_cost + 1e-9
     T_amb = truck.thermal.ambient_temperature_k
@@ -96,17 +88,17 @@ def test_thermal_fidelity_solves_and_heats_the_gas(truck):
     assert sol.T_gas[0] == pytest.approx(T_amb)
 
 
-def test_thermal_nlp_and_thermal_dp_agree_on_a_short_cycle(truck):
+def test_thermal_nlp_and_thermal_dp_agree_on_a_short_cycle(truck, launch_cycle):
     """The issue's thermal tolerance is 1 %; measured 0.4 % against the 401 x 41 DP (docs/benchmark.md)."""
-    c = two_launches()
+    c = launch_cycle
     nlp = solve_benchmark(truck, c, "thermal", 0.3, 0.3, BenchmarkOptions())
     dp = solve_dp(truck, c, "thermal", 0.3, 0.3, DPOptions(soc_points=201, temperature_points=21))
     assert abs(nlp.total_cost / dp.total_cost - 1.0) <= 0.01
     assert np.max(np.abs(nlp.T_gas - dp.T_gas)) < 10.0  # both heat and cool the gas alike
 
 
-def test_warm_start_from_the_rules_is_only_a_starting_point(truck):
-    c = two_launches()
+def test_warm_start_from_the_rules_is_only_a_starting_point(truck, launch_cycle):
+    c = launch_cycle
     nlp = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions(warm_start="rules"))
     guess = nlp.rules_guess()
     S, Z = nlp._split(guess)
@@ -150,14 +142,11 @@ def test_collocation_error_shrinks_with_the_order_of_the_rule(truck, method, ord
     assert np.all(ratios > 0.75 * 2**order), (errors, ratios)
 
 
-def test_cli_benchmark_writes_relaxed_and_integer_results(tmp_path):
+def test_cli_benchmark_writes_relaxed_and_integer_results(tmp_path, solve_cli):
     (tmp_path / "c.csv").write_text("time_s,speed_mps\n" + "".join(f"{t},{v}\n" for t, v in enumerate(
         [0, 0.8, 1.6, 2.4, 3.2, 4.0, 4.0, 3.0, 2.0, 1.0, 0.0])))
-    prob = tmp_path / "b.yaml"
-    prob.write_text("name: b\ntask: benchmark\npowertrain: hybrid\ncycle: c.csv\nmodel:\n  accumulator: adiabatic\n"
-                    "soc:\n  initial: 0.4\n  final: 0.4\nsolver:\n  transcription: hermite_simpson\n")
-    assert main(["solve", str(prob), "--out", str(tmp_path / "out"), "--quiet"]) == 0
-    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    s, _ = solve_cli("name: b\ntask: benchmark\npowertrain: hybrid\ncycle: c.csv\nmodel:\n  accumulator: adiabatic\n"
+                     "soc:\n  initial: 0.4\n  final: 0.4\nsolver:\n  transcription: hermite_simpson\n")
     assert s["task"] == "benchmark" and s["solver"]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     assert s["relaxed_cost_g"] <= s["integer_cost_g"] + 1e-9
     assert s["fuel_kg"] > 0 and s["options"]["transcription"] == "hermite_simpson"

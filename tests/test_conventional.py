@@ -1,12 +1,10 @@
 """The conventional baseline over the duty cycle (paper: 6.27 mpg) and its results schema."""
 
-import json
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from hhv_nlp.cli import main
 from hhv_nlp.simulate import TIMESERIES_COLUMNS, simulate_conventional
 
 CONVENTIONAL_COLUMNS = [c for c in TIMESERIES_COLUMNS if not c.startswith(("pm_", "accumulator", "reservoir", "gas_"))
@@ -37,12 +35,8 @@ def test_energy_balance_of_the_simulation(conventional_truck, fmtv_cycle):
     assert E_engine <= E_needed * 1.05
 
 
-def test_cli_solve_writes_schema(tmp_path, capsys):
-    prob = tmp_path / "conv.yaml"
-    prob.write_text("name: conv\ntask: simulate\npowertrain: conventional\n")
-    out = tmp_path / "res"
-    assert main(["solve", str(prob), "--out", str(out), "--quiet"]) == 0
-    s = json.loads((out / "summary.json").read_text())
+def test_cli_solve_writes_schema(tmp_path, solve_cli, capsys):
+    s, out = solve_cli("name: conv\ntask: simulate\npowertrain: conventional\n")
     for key in ("task", "problem", "design", "fuel_kg", "fuel_l", "distance_km", "fuel_economy_mpg",
                 "braking_energy_kj", "regenerated_energy_kj", "solver", "versions", "problem_sha256"):
         assert key in s, key

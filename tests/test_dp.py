@@ -107,19 +107,12 @@ def test_cli_dp_unreachable_window_exit_1(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-def launch_and_stop() -> Cycle:
-    """0 -> 12 m/s at 0.8 m/s^2, 8 s cruise, brake at 1 m/s^2, stop, twice (77 one-second intervals)."""
-    v = np.concatenate([[0, 0], np.linspace(0, 12, 16)[1:], np.full(8, 12.0), np.linspace(12, 0, 13)[1:], [0, 0]])
-    v = np.concatenate([v, v])
-    return Cycle("two_launches", np.arange(len(v), dtype=float), v, np.zeros(len(v)), np.full(len(v), "primary"))
-
-
-def test_thermal_dp_without_wall_heat_is_the_adiabatic_dp(truck):
+def test_thermal_dp_without_wall_heat_is_the_adiabatic_dp(truck, launch_cycle):
     """Limit case: with no wall heat transfer the two-state model conserves entropy, so starting on the isentrope
     (the adiabatic model's temperature at the initial SOC) it must give the one-state adiabatic optimum."""
     import dataclasses
 
-    c = launch_and_stop()
+    c = launch_cycle
     t0 = dataclasses.replace(truck, thermal=dataclasses.replace(truck.thermal, wall_conductance_w_k=0.0))
     T0 = float(acc.adiabatic_temperature(t0.accumulator, t0.thermal, acc.specific_volume_from_soc(t0.accumulator,
                                                                                                   0.3)))
@@ -133,8 +126,8 @@ def test_thermal_dp_without_wall_heat_is_the_adiabatic_dp(truck):
     assert np.max(np.abs(th.T_gas - T_ad)) < 0.5
 
 
-def test_thermal_dp_wall_heat_and_unreachable_window(truck):
-    c = launch_and_stop()
+def test_thermal_dp_wall_heat_and_unreachable_window(truck, launch_cycle):
+    c = launch_cycle
     th = D.solve_dp(truck, c, "thermal", 0.3, 0.3, D.DPOptions(soc_points=101, temperature_points=21))
     T_amb = truck.thermal.ambient_temperature_k
     assert th.T_gas[0] == T_amb and np.max(th.T_gas) > T_amb + 5.0

@@ -1,13 +1,11 @@
 """The hybrid truck with the baseline rules over the duty cycle."""
 
 import copy
-import json
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from hhv_nlp.cli import main
 from hhv_nlp.models import gas
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.simulate import TIMESERIES_COLUMNS, simulate_conventional, simulate_hybrid
@@ -80,12 +78,8 @@ def test_charge_neutral_correction_sign(hybrid_truck, fmtv_cycle):
     assert empty["charge_neutral_fuel_kg"] < empty["fuel_kg"]
 
 
-def test_cli_baseline_rules(tmp_path, capsys):
-    prob = tmp_path / "h.yaml"
-    prob.write_text("name: h\ntask: simulate\npowertrain: hybrid\ncontroller: baseline_rules\n")
-    out = tmp_path / "res"
-    assert main(["solve", str(prob), "--out", str(out), "--quiet"]) == 0
-    s = json.loads((out / "summary.json").read_text())
+def test_cli_baseline_rules(solve_cli, capsys):
+    s, out = solve_cli("name: h\ntask: simulate\npowertrain: hybrid\ncontroller: baseline_rules\n")
     assert s["controller"] == "baseline_rules" and "charge_neutral_fuel_economy_mpg" in s
     assert (out / "power_split.png").exists()
     ts = pd.read_csv(out / "timeseries.csv")
