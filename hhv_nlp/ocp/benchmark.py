@@ -166,17 +166,21 @@ class BenchmarkNLP:
                                 "engine's speed range)", "cycle_not_followable")
 
     # ------------------------------------------------------------------ model of one interval
+    def _gas_temperature(self, v, theta):
+        """Gas temperature [K] at specific volume ``v`` for the fidelity (``theta``: the thermal state T / T_amb);
+        symbolic or numeric."""
+        truck = self.truck
+        if self.fidelity == "isothermal":
+            return truck.thermal.ambient_temperature_k + 0.0 * v
+        if self.fidelity == "adiabatic":
+            return acc.isentrope_table(truck.accumulator, truck.thermal)(v)
+        return theta * truck.thermal.ambient_temperature_k
+
     def _node(self, s):
         """(gas specific volume, temperature, pressure difference, gas pressure) at node state ``s``."""
-        truck, ad = self.truck, self.truck.accumulator
-        v = acc.specific_volume_from_soc(ad, s[0])
-        if self.fidelity == "isothermal":
-            T = truck.thermal.ambient_temperature_k + 0.0 * v
-        elif self.fidelity == "adiabatic":
-            T = acc.isentrope_table(ad, truck.thermal)(v)
-        else:
-            T = s[1] * truck.thermal.ambient_temperature_k
-        return v, T, truck.pressure_difference(v, T), gas.pressure(T, v)
+        v = acc.specific_volume_from_soc(self.truck.accumulator, s[0])
+        T = self._gas_temperature(v, s[1] if self.nx == 2 else None)
+        return v, T, self.truck.pressure_difference(v, T), gas.pressure(T, v)
 
     def _rhs(self, s, xp, xm, e, w_pm):
         """(d state/dt, pressure difference) with the stroke held."""
@@ -459,7 +463,7 @@ class BenchmarkNLP:
                 x = best[0]
                 _, Z = self._split(x)
                 gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM)
-                engaged = (self.bounds_engaged(x) * (((Z[I_XP] + Z[I_XM]) > 1e-4) | (self.needs_pm > 0))
+                engaged = (self.clutch_state(x) * (((Z[I_XP] + Z[I_XM]) > 1e-4) | (self.needs_pm > 0))
                            ).astype(float)
                 stroke = None
                 if (gears.tobytes(), engaged.tobytes()) in tried:
@@ -468,7 +472,7 @@ class BenchmarkNLP:
             status = stats.get("return_status", "unknown")
         return self._solution(x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve, status)
 
-    def bounds_engaged(self, x: np.ndarray) -> np.ndarray:
+    def clutch_state(self, x: np.ndarray) -> np.ndarray:
         """Clutch state (0/1) of an integer solution ``x``."""
         _, Z = self._split(x)
         return (Z[I_E] > 0.5).astype(float)
@@ -492,16 +496,11 @@ class BenchmarkNLP:
         return self._join(S, Z)
 
     def _solution(self, x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve, status):
-        G, truck, ad = self.G, self.truck, self.truck.accumulator
+        G, ad = self.G, self.truck.accumulator
         S, Z = self._split(x)
         soc = S[0]
         v = acc.specific_volume_from_soc(ad, soc)
-        if self.fidelity == "isothermal":
-            T_gas = np.full_like(v, truck.thermal.ambient_temperature_k)
-        elif self.fidelity == "adiabatic":
-            T_gas = np.asarray(acc.isentrope_table(ad, truck.thermal)(v))
-        else:
-            T_gas = S[1] * truck.thermal.ambient_temperature_k
+        T_gas = np.asarray(self._gas_temperature(v, S[1] if self.nx == 2 else None), float)
         w = Z[5:5 + G]
         gear = np.where(self.moving, np.argmax(np.where(self.allowed, w, -1.0), axis=0) + 1, 0)
         fuel = np.asarray(self.fuel_fun(x)).ravel()
