@@ -38,7 +38,7 @@ from hhv_nlp.models import gas
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import required_input, transmit
 from hhv_nlp.models.powertrain import Truck
-from hhv_nlp.simulate import engine_points_all_gears, gear_feasibility
+from hhv_nlp.simulate import best_gear
 
 
 @dataclass(frozen=True)
@@ -80,16 +80,10 @@ def _stage_engine_costs(truck: Truck, cycle: Cycle, k_slice: slice, T_pm_grid: n
     moving = sub.v_mean > 1e-3
     # replicate each interval n_u times and evaluate all gears at once
     T_eng = (T_req[:, None] - T_pm_grid).ravel()
-    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, np.repeat(sub.v_mean, n_u), np.repeat(sub.accel, n_u),
-                                                    T_eng)
-    ok = gear_feasibility(truck, w_e, T_e, T_max, w_in)
-    f = np.full(w_e.shape, np.inf)
-    f[ok] = truck.engine.fuel_rate(w_e[ok], T_e[ok], truck.engine_scale)  # only where the gear can deliver
-    best = np.argmin(f, axis=0)
-    fb = f[best, np.arange(f.shape[1])]
+    fb, best = best_gear(truck, np.repeat(sub.v_mean, n_u), np.repeat(sub.accel, n_u), T_eng)
     dt = np.repeat(sub.dt, n_u)
     fuel = (fb * dt).reshape(n_k, n_u)
-    gear = (best + 1).reshape(n_k, n_u)
+    gear = best.reshape(n_k, n_u)
     gear = np.where(moving[:, None], gear, 0)
     return fuel, gear, T_req
 
@@ -306,12 +300,7 @@ def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, probl
     from hhv_nlp.pm_results import power_management_results
 
     v = sol.v
-    if sol.T_gas is not None:
-        T_gas = sol.T_gas
-    elif fidelity == "adiabatic":
-        T_gas = acc.adiabatic_temperature(truck.accumulator, truck.thermal, v)
-    else:
-        T_gas = np.full(len(v), truck.thermal.ambient_temperature_k)
+    T_gas = acc.gas_temperature(fidelity, truck.accumulator, truck.thermal, v, sol.T_gas)
     summary = {
         "controller": "dynamic programming",
         "terminal_cost_g": sol.total_cost - float(sol.fuel_g.sum()),

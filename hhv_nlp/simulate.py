@@ -45,6 +45,17 @@ def gear_feasibility(truck: Truck, w_e, T_e, T_max, w_in):
     return speed_ok & (T_e <= T_max)
 
 
+def best_gear(truck: Truck, v_mean: np.ndarray, accel: np.ndarray, T_prop: np.ndarray):
+    """(fuel rate [g/s], gear 1..n) of the most economical gear that can deliver ``T_prop`` per interval (inf and
+    the first gear where none can); the fuel map is evaluated only where the gear can deliver."""
+    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, v_mean, accel, T_prop)
+    ok = gear_feasibility(truck, w_e, T_e, T_max, w_in)
+    f = np.full(w_e.shape, np.inf)
+    f[ok] = truck.engine.fuel_rate(w_e[ok], T_e[ok], truck.engine_scale)
+    best = np.argmin(f, axis=0)
+    return f[best, np.arange(f.shape[1])], best + 1
+
+
 @dataclass
 class EnginePart:
     """Engine side of a run: gear, operating point and fuel per interval."""

@@ -55,7 +55,7 @@ from hhv_nlp.models.driveline import transmit
 from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure, ipopt_options
 from hhv_nlp.ocp.transcription import METHODS, interval_defect
-from hhv_nlp.simulate import engine_points_all_gears, gear_feasibility
+from hhv_nlp.simulate import best_gear, engine_points_all_gears, gear_feasibility
 
 KNM = 1e3  # torque scale of the decision variables [N m]
 I_XP, I_XM, I_E, I_TPM, I_B = range(5)
@@ -378,12 +378,8 @@ class BenchmarkNLP:
 
     def best_gears(self, T_pm: np.ndarray, brake: np.ndarray) -> np.ndarray:
         """Best gear per interval for the engine's share T_req - T_pm + b, from the model (the DP's rule)."""
-        truck, cycle = self.truck, self.cycle
-        T_eng = self.T_req - T_pm + brake
-        w_e, T_e, T_max, w_in = engine_points_all_gears(truck, cycle.v_mean, cycle.accel, T_eng)
-        ok = gear_feasibility(truck, w_e, T_e, T_max, w_in)
-        f = np.where(ok, truck.engine.fuel_rate(w_e, T_e, truck.engine_scale), np.inf)
-        return np.where(self.moving, np.argmin(f, axis=0) + 1, 0)
+        _, gear = best_gear(self.truck, self.cycle.v_mean, self.cycle.accel, self.T_req - T_pm + brake)
+        return np.where(self.moving, gear, 0)
 
     def solve(self, quiet: bool = True, x0: np.ndarray | None = None) -> BenchmarkSolution:
         """Relaxed solve, clutch continuation, rounding and integer re-solves (module docstring).
