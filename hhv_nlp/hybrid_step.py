@@ -49,12 +49,7 @@ def _rates(truck: Truck, fidelity: str, s: HydraulicState, xp: float, xm: float,
     _, _, dp = delta_p(truck, s)
     engaged = 1.0 if (xp + xm) > 0 else 0.0
     q = float(pm.flow_out(truck.pm, truck.pm_displacement_m3, xp, xm, w, dp, engaged))
-    if fidelity == "isothermal":
-        return q / truck.accumulator.gas_mass_kg, 0.0
-    th = truck.thermal
-    if fidelity == "adiabatic":
-        th = acc.without_wall_heat(th)
-    dv, dT = acc.rhs(truck.accumulator, th, s.v, s.T, q)
+    dv, dT = acc.fidelity_rhs(fidelity, truck.accumulator, truck.thermal, s.v, s.T, q)
     return float(dv), float(dT)
 
 

@@ -138,6 +138,14 @@ def rhs(d: AccumulatorDesign, th: AccumulatorThermal, v, T, flow_out_m3_s):
     return dv, dT
 
 
+def fidelity_rhs(fidelity: str, d: AccumulatorDesign, th: AccumulatorThermal, v, T, flow_out_m3_s):
+    """(dv/dt, dT/dt) for the fidelity, symbolic or numeric: ``isothermal`` moves v only, ``adiabatic`` is eq. (1)
+    without wall heat (T stays on the isentrope), ``thermal`` is eqs. (1)-(2) as :func:`rhs`."""
+    if fidelity == "isothermal":
+        return flow_out_m3_s / d.gas_mass_kg, 0.0 * flow_out_m3_s
+    return rhs(d, without_wall_heat(th) if fidelity == "adiabatic" else th, v, T, flow_out_m3_s)
+
+
 def stored_energy(d: AccumulatorDesign, th: AccumulatorThermal, v, T):
     """Gas internal energy [J] relative to the precharge state at ambient temperature (incl. foam)."""
     v0 = specific_volume_from_soc(d, 0.0)

@@ -69,16 +69,6 @@ def pm_force(truck: Truck, x, v, ratio: float, dp):
     return F, q
 
 
-def accumulator_rates(truck: Truck, fidelity: str, vg, T, q):
-    """(dv/dt, dT/dt) of the gas for the fidelity (adiabatic: eq. 1 without wall heat)."""
-    th = truck.thermal
-    if fidelity == "isothermal":
-        return q / truck.accumulator.gas_mass_kg, 0.0 * q
-    if fidelity == "adiabatic":
-        th = acc.without_wall_heat(th)
-    return acc.rhs(truck.accumulator, th, vg, T, q)
-
-
 def delta_p(truck: Truck, vg, T):
     return truck.pressure_difference(vg, T)
 
@@ -171,7 +161,7 @@ def full_throttle_simulation(truck: Truck, v_target: float, soc0: float, fidelit
             F_p, q = (float(z) for z in pm_force(truck, 1.0, v, ratio, float(delta_p(truck, vg, T))))
         m = truck.m_eq_kg if shifting else gear_equivalent_mass(dl, truck.m_eq_kg, gear)
         a = (F_e + F_p - float(resistance_force(truck, v))) / m
-        dvg, dT = accumulator_rates(truck, fidelity, vg, T, q)
+        dvg, dT = acc.fidelity_rhs(fidelity, truck.accumulator, truck.thermal, vg, T, q)
         return a, float(dvg), float(dT), w, Tm, F_p
 
     while t < t_max:
@@ -341,7 +331,7 @@ def _acceleration_phase_nlp(truck: Truck, v_target: float, soc0: float, fidelity
             rhs = [1.0 / a]
             if hybrid:
                 vg, T = x[1] / 1e3, 100 * x[2]
-                dvg, dT = accumulator_rates(truck, fidelity, vg, T, q)
+                dvg, dT = acc.fidelity_rhs(fidelity, truck.accumulator, truck.thermal, vg, T, q)
                 rhs += [1e3 * dvg / a, dT / (100 * a)]
             return ca.vertcat(*rhs)
 
@@ -392,7 +382,8 @@ def _acceleration_phase_nlp(truck: Truck, v_target: float, soc0: float, fidelity
                 opti.subject_to(va == v_end + shift_time_s * a_shift)
                 opti.subject_to(X[0, 0] == Xp[0, -1] + shift_time_s)
                 if hybrid:
-                    dvg, dT = accumulator_rates(truck, fidelity, Xp[1, -1] / 1e3, 100 * Xp[2, -1], q)
+                    dvg, dT = acc.fidelity_rhs(fidelity, truck.accumulator, truck.thermal, Xp[1, -1] / 1e3,
+                                               100 * Xp[2, -1], q)
                     opti.subject_to(X[1, 0] == Xp[1, -1] + 1e3 * shift_time_s * dvg)
                     opti.subject_to(X[2, 0] == Xp[2, -1] + shift_time_s * dT / 100)
             else:
