@@ -70,6 +70,24 @@ def _dp(truck: Truck, fidelity: str, T_table, v):
     return truck.pressure_difference(v, _temperature(fidelity, truck, v, T_table))
 
 
+def _volume_at_pressure(truck: Truck, fidelity: str, T_table, p_pa: float) -> float:
+    """Gas specific volume [m3/kg] where the pressure on the fidelity's path (isotherm or isentrope) is ``p_pa``;
+    0 if the path stays below it over the accumulator's range."""
+    from scipy.optimize import brentq
+
+    v_full, v_empty = acc.soc_bounds_volume(truck.accumulator)
+    v_lo = 0.98 * v_full  # the isentrope table's lower end
+
+    def excess(v):
+        return float(gas.pressure(_temperature(fidelity, truck, np.array([v]), T_table)[0], v)) - p_pa
+
+    if excess(v_lo) <= 0:
+        return 0.0
+    if excess(v_empty) > 0:
+        return float(v_empty)
+    return brentq(excess, v_lo, v_empty, xtol=1e-12, rtol=1e-14)
+
+
 def _stage_engine_costs(truck: Truck, cycle: Cycle, k_slice: slice, T_pm_grid: np.ndarray):
     """Best-gear fuel [g] over each interval for every PM propshaft torque on the grid; (n_k, n_u) arrays."""
     nodes = slice(k_slice.start, k_slice.stop + 1)
@@ -88,13 +106,15 @@ def _stage_engine_costs(truck: Truck, cycle: Cycle, k_slice: slice, T_pm_grid: n
     return fuel, gear, T_req
 
 
-def _transition(truck: Truck, fidelity: str, T_table, v0, x, ratio: float, w_pm: float, dt: float, iterations: int):
-    """(next gas specific volume, PM propshaft torque) for stroke ``x`` from ``v0`` (broadcast arrays)."""
+def _transition(truck: Truck, fidelity: str, T_table, v0, x, ratio: float, w_pm: float, dt: float, iterations: int,
+                dp0=None):
+    """(next gas specific volume, PM propshaft torque) for stroke ``x`` from ``v0`` (broadcast arrays);
+    ``dp0``: the pressure difference at ``v0`` if known."""
     ad = truck.accumulator
     D = truck.pm_displacement_m3
     xp, xm = np.maximum(x, 0.0), np.maximum(-x, 0.0)
     engaged = (x != 0).astype(float)
-    dp0 = _dp(truck, fidelity, T_table, v0)
+    dp0 = _dp(truck, fidelity, T_table, v0) if dp0 is None else dp0
     q0 = pm.flow_out(truck.pm, D, xp, xm, w_pm, dp0, engaged)
     v1 = v0 + dt * q0 / ad.gas_mass_kg
     dp1 = dp0
@@ -106,10 +126,10 @@ def _transition(truck: Truck, fidelity: str, T_table, v0, x, ratio: float, w_pm:
     return v1, transmit(T_sh, ratio, truck.pm.box_efficiency)
 
 
-def _stroke_for_demand(truck: Truck, fidelity: str, T_table, v0, T_demand: float, ratio: float, w_pm: float):
-    """Stroke in [-1, 1] whose propshaft torque at the state's pressure equals ``T_demand`` (clipped)."""
+def _stroke_for_demand(truck: Truck, T_demand: float, ratio: float, w_pm: float, dp0):
+    """Stroke in [-1, 1] whose propshaft torque at pressure difference ``dp0`` equals ``T_demand`` (clipped)."""
     T_sh = required_input(T_demand, ratio, truck.pm.box_efficiency)
-    return pm.stroke_for_torque(truck.pm, truck.pm_displacement_m3, T_sh, w_pm, _dp(truck, fidelity, T_table, v0))
+    return pm.stroke_for_torque(truck.pm, truck.pm_displacement_m3, T_sh, w_pm, dp0)
 
 
 def _interp_finite(xq: np.ndarray, xg: np.ndarray, J: np.ndarray) -> np.ndarray:
@@ -232,14 +252,20 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
     v_g = acc.specific_volume_from_soc(ad, soc_g)
 
     terminal = _terminal_cost(options, soc_f)
+    # Along an isotherm or the isentrope the gas pressure falls as the volume grows, so the pressure limit is a
+    # lower bound on the specific volume: found once instead of evaluating the real-gas law at every transition.
+    v_limit = _volume_at_pressure(truck, fidelity, T_table, truck.max_pressure_pa)
 
-    def step_costs(k, v0, J_next):
+    dp_grid = _dp(truck, fidelity, T_table, v_g)  # the backward pass's states are always the grid
+
+    def step_costs(k, v0, J_next, dp0=None):
         """(cost matrix over (states, strokes), next-state volumes, PM torques) at interval k."""
         if ratio[k] > 0 and np.any(grid[k] != 0):
-            x_dem = _stroke_for_demand(truck, fidelity, T_table, v0, T_req[k], ratio[k], w_pm[k])
+            dp0 = _dp(truck, fidelity, T_table, v0) if dp0 is None else dp0
+            x_dem = _stroke_for_demand(truck, T_req[k], ratio[k], w_pm[k], dp0)
             xs = np.concatenate([np.broadcast_to(x_grid[None, :], (len(v0), len(x_grid))), x_dem[:, None]], axis=1)
             v1, T = _transition(truck, fidelity, T_table, v0[:, None], xs, ratio[k], w_pm[k], cycle.dt[k],
-                                options.fixed_point_iterations)
+                                options.fixed_point_iterations, dp0[:, None])
             f = _interp_finite(T.ravel(), grid[k], fuel[k]).reshape(T.shape)
         else:  # stopped or PM declutched: only x = 0
             v1 = np.full((len(v0), 1), np.nan)
@@ -247,9 +273,8 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
             T = np.zeros_like(v1)
             f = np.full(v1.shape, fuel[k, 0])
         soc1 = acc.soc_from_specific_volume(ad, v1)
-        T1 = _temperature(fidelity, truck, np.nan_to_num(v1, nan=v_empty), T_table)
-        p1 = gas.pressure(T1, np.nan_to_num(v1, nan=v_empty))
-        ok = np.isfinite(v1) & (p1 <= truck.max_pressure_pa)
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(v1) & (v1 >= v_limit)
         Jn = _interp_finite(np.where(ok, soc1, np.nan).ravel(), soc_g, J_next).reshape(soc1.shape)
         return f + Jn, v1, T, (xs if ratio[k] > 0 and np.any(grid[k] != 0) else np.zeros_like(v1))
 
@@ -257,7 +282,7 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
     J[N] = terminal(soc_g)
     report = max(N // 10, 1)
     for k in range(N - 1, -1, -1):
-        C = step_costs(k, v_g, J[k + 1])[0]
+        C = step_costs(k, v_g, J[k + 1], dp_grid)[0]
         J[k] = C.min(axis=1)
         if not quiet and (N - k) % report == 0:
             print(f"  dp backward: stage {N - k}/{N}")

@@ -37,7 +37,8 @@ def brute_force(truck, cycle, opts, soc0, soc_f):
             best = min(best, cost + 1e3 * opts.alpha_kg * (soc - soc_f) ** 2)
             return
         if ratio[k] > 0 and np.any(grid[k] != 0):
-            xd = float(D._stroke_for_demand(truck, "isothermal", None, np.array([v]), T_req[k], ratio[k], w_pm[k])[0])
+            dp0 = D._dp(truck, "isothermal", None, np.array([v]))
+            xd = float(D._stroke_for_demand(truck, T_req[k], ratio[k], w_pm[k], dp0)[0])
             strokes = list(x_grid) + [xd]
         else:
             strokes = [0.0]
@@ -147,3 +148,24 @@ def test_cycle_the_truck_cannot_follow_is_reported(truck):
     with pytest.raises(SolverFailure, match="cycle_not_followable") as exc:
         D.solve_dp(truck, c, "isothermal", 0.5, 0.5, D.DPOptions(soc_points=21, stroke_points=5))
     assert "the first at t = " in str(exc.value)
+
+
+@pytest.mark.parametrize("fidelity", ["isothermal", "adiabatic"])
+def test_pressure_limit_as_a_volume_bound(truck, fidelity):
+    """The DP checks the pressure limit as v >= v_limit; on the fidelity's path the real-gas pressure is the limit
+    there, above it at smaller volumes and below it at larger ones (a limit inside the range), and a limit the
+    path never reaches gives no bound."""
+    from hhv_nlp.models import gas
+
+    T_table = acc.isentrope_nodes(truck.accumulator, truck.thermal) if fidelity == "adiabatic" else None
+    v_full, v_empty = acc.soc_bounds_volume(truck.accumulator)
+
+    def p(v):
+        return float(gas.pressure(D._temperature(fidelity, truck, np.array([v]), T_table)[0], v))
+
+    p_lim = p(0.5 * (v_full + v_empty))
+    v_lim = D._volume_at_pressure(truck, fidelity, T_table, p_lim)
+    assert v_full < v_lim < v_empty
+    assert p(v_lim) == pytest.approx(p_lim, rel=1e-9)
+    assert p(v_lim * (1 - 1e-4)) > p_lim > p(v_lim * (1 + 1e-4))
+    assert D._volume_at_pressure(truck, fidelity, T_table, 1.01 * p(0.98 * v_full)) == 0.0
