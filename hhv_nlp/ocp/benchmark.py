@@ -193,7 +193,9 @@ class BenchmarkNLP:
         _, dT = acc.rhs(ad, truck.thermal, v, T, q)
         return ca.vertcat(dsoc, dT / truck.thermal.ambient_temperature_k), dp
 
-    def _interval_function(self) -> ca.Function:
+    def _interval_function(self, gears: tuple[int, ...]) -> ca.Function:
+        """The interval model with the engine evaluated in ``gears`` only (the gears the speed allows in the
+        intervals it is used for; the others' weights are fixed at zero and their rows are zero)."""
         truck, dl, eng = self.truck, self.truck.driveline, self.truck.engine
         G, nx = self.G, self.nx
         s0, s1 = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx)
@@ -210,16 +212,18 @@ class BenchmarkNLP:
                                           self.options.transcription)
         T_sh = pm.shaft_torque(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm, dp_mean, e)
         eta = truck.pm.box_efficiency
-        fuel_rates, limits = [], []
+        fuel_rate, limits = 0.0, []
         for g in range(1, G + 1):
+            if g not in gears:
+                limits.extend([ca.SX(0.0)] * (2 if g in dl.converter_gears else 1))
+                continue
             w_e, T_e = dl.engine_point_in_gear(p[P_WPROP], p[P_APROP], Tg[g - 1] * KNM, g,
                                                eng.idle_speed_rad_s, truck.accessory_power_w)
-            fuel_rates.append(eng.fuel_rate(w_e, T_e, truck.engine_scale))
-            allowed = p[8 + g - 1]
-            limits.append(allowed * (T_e - eng.max_torque(w_e, truck.engine_scale)) / KNM)
+            fuel_rate = fuel_rate + w[g - 1] * eng.fuel_rate(w_e, T_e, truck.engine_scale)
+            limits.append((T_e - eng.max_torque(w_e, truck.engine_scale)) / KNM)
             if g in dl.converter_gears:
-                limits.append(allowed * (w_e - eng.high_idle_speed_rad_s) / 100.0)
-        fuel = moving * dt * ca.dot(w, ca.vertcat(*fuel_rates)) + (1 - moving) * dt * p[P_FIDLE]
+                limits.append((w_e - eng.high_idle_speed_rad_s) / 100.0)
+        fuel = moving * dt * fuel_rate + (1 - moving) * dt * p[P_FIDLE]
         eq = ca.vertcat(defect, moving * (ca.dot(w, Tg) + Tpm - b - p[P_TREQ]), ca.sum1(w) - moving)
         _, _, _, p_gas1 = self._node(s1)
         ineq = ca.vertcat(Tpm - ratio * eta * T_sh / KNM, Tpm - ratio * T_sh / eta / KNM, xp + xm - e_var,
@@ -230,14 +234,24 @@ class BenchmarkNLP:
 
     def _build(self) -> None:
         N, nx, nz = self.cycle.n_intervals, self.nx, self.nz
-        F = self._interval_function()
-        # One SX graph with the interval data folded in as constants: gears the speed excludes, stopped intervals
-        # and the declutched box drop out of the derivatives, and IPOPT's callbacks run as flat SX code
-        # (about 10x faster than a mapped MX call for this problem).
+        # One SX graph with the interval data folded in as constants: stopped intervals and the declutched box
+        # drop out of the derivatives, and IPOPT's callbacks run as flat SX code (about 10x faster than a mapped
+        # MX call for this problem). Intervals are grouped by the gears their speed allows, and each group's
+        # model evaluates the engine in those gears only (about 3 of 7 on the duty cycle).
         S = ca.SX.sym("S", nx, N + 1)
         Z = ca.SX.sym("Z", nz, N)
         eps, smooth = ca.SX.sym("eps"), ca.SX.sym("smooth")
-        fuel, eq, ineq = F.map(N)(S[:, :-1], S[:, 1:], Z, ca.DM(self.P), eps, smooth)
+        patterns: dict[tuple[int, ...], list[int]] = {}
+        for k in range(N):
+            patterns.setdefault(tuple(int(g) for g in np.nonzero(self.allowed[:, k])[0] + 1), []).append(k)
+        parts, order = [], []
+        for gears, idx in patterns.items():
+            F = self._interval_function(gears)
+            parts.append(F.map(len(idx))(S[:, idx], S[:, [k + 1 for k in idx]], Z[:, idx], ca.DM(self.P[:, idx]),
+                                         eps, smooth))
+            order.extend(idx)
+        back = np.argsort(order).tolist()  # columns back into interval order
+        fuel, eq, ineq = (ca.horzcat(*[part[i] for part in parts])[:, back] for i in range(3))
         J = ca.sum2(fuel)
         if self.options.terminal == "penalty":
             J = J + KNM * self.options.alpha_kg * (S[0, N] - self.soc_final) ** 2
