@@ -58,6 +58,7 @@ from hhv_nlp.ocp.transcription import METHODS, interval_defect
 from hhv_nlp.simulate import best_gear, engine_points_all_gears, gear_feasibility
 
 KNM = 1e3  # torque scale of the decision variables [N m]
+FEASIBLE_AT_LIMIT = 1e-6  # constraint violation up to which a continuation step's last iterate is used
 I_XP, I_XM, I_E, I_TPM, I_B = range(5)
 P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE = range(8)
 
@@ -372,8 +373,11 @@ class BenchmarkNLP:
                                            ipopt_options(quiet, key[1], self.options.tol))
         return self._solvers[key]
 
-    def _run(self, x0, lbx, ubx, what: str, quiet: bool, eps: float | None = None, max_iter: int | None = None):
-        """One IPOPT solve from ``x0``; ``eps`` switches the clutch smoothing on."""
+    def _run(self, x0, lbx, ubx, what: str, quiet: bool, eps: float | None = None, max_iter: int | None = None,
+             feasible_at_limit: bool = False):
+        """One IPOPT solve from ``x0``; ``eps`` switches the clutch smoothing on. With ``feasible_at_limit`` an
+        iterate that meets every constraint to FEASIBLE_AT_LIMIT when the iteration limit is reached is returned
+        (for the continuation steps, which only prepare the rounding), recorded in ``notes``."""
         solver = self._solver(quiet, max_iter)
         if not quiet:
             print(f"  benchmark NLP: {what}")
@@ -384,11 +388,24 @@ class BenchmarkNLP:
         stats = solver.stats()
         status = stats.get("return_status", "unknown")
         if status not in SUCCESS:
-            raise SolverFailure(f"benchmark NLP ({what})", status, stats.get("iter_count"))
+            viol = self._violation(sol, lbx, ubx)
+            if not (feasible_at_limit and status == "Maximum_Iterations_Exceeded" and viol <= FEASIBLE_AT_LIMIT):
+                raise SolverFailure(f"benchmark NLP ({what})", status, stats.get("iter_count"))
+            self.notes.append(f"{what}: IPOPT {status}; its last iterate (constraint violation {viol:.1e}) "
+                              "was used")
+            if not quiet:
+                print(f"  benchmark NLP: {self.notes[-1]}")
         if not quiet:
             print(f"  benchmark NLP: {what}: cost {float(sol['f']):.3f} g, {stats.get('iter_count')} iterations, "
                   f"{time.perf_counter() - t0:.1f} s")
         return sol, stats, time.perf_counter() - t0
+
+    def _violation(self, sol, lbx, ubx) -> float:
+        """Largest violation of a constraint or bound at a solver's returned point."""
+        g, x = np.asarray(sol["g"]).ravel(), np.asarray(sol["x"]).ravel()
+        return float(max(np.max(np.maximum(self.lbg - g, 0.0), initial=0.0),
+                         np.max(np.maximum(g - self.ubg, 0.0), initial=0.0),
+                         np.max(np.maximum(lbx - x, 0.0), initial=0.0), np.max(np.maximum(x - ubx, 0.0), initial=0.0)))
 
     def best_gears(self, T_pm: np.ndarray, brake: np.ndarray) -> np.ndarray:
         """Best gear per interval for the engine's share T_req - T_pm + b, from the model (the DP's rule)."""
@@ -420,7 +437,8 @@ class BenchmarkNLP:
             for eps in self.options.clutch_smoothing:
                 try:
                     sol, stats, t = self._run(x, lbs, ubx, f"clutch smoothed over eps = {eps:g}", quiet, eps,
-                                              min(self.options.max_iter, self.options.continuation_max_iter))
+                                              min(self.options.max_iter, self.options.continuation_max_iter),
+                                              feasible_at_limit=True)
                 except SolverFailure as err:
                     # a continuation step only improves the rounding: keep the last solved step and go on
                     self.notes.append(f"clutch continuation stopped at eps = {eps:g}: IPOPT {err.status}")
