@@ -449,56 +449,66 @@ class BenchmarkNLP:
                 iterations += int(stats.get("iter_count", 0))
                 x = np.asarray(sol["x"]).ravel()
                 threshold = eps
-            _, Z = self._split(x)
-            engaged = np.maximum((Z[I_XP] + Z[I_XM]) > threshold, self.needs_pm)
-            engaged = engaged.astype(float) * (self.ratio > 0)
-            # the clutch first, gears still relaxed (the gear that is best depends on the PM torque)
-            lbx, ubx = self.bounds(None, engaged)
-            try:
-                sol, stats, t = self._run(x, lbx, ubx, "clutch fixed, gears relaxed", quiet)
-                t_solve += t
-                iterations += int(stats.get("iter_count", 0))
-                x = np.asarray(sol["x"]).ravel()
-            except SolverFailure as err:  # the gears are then chosen at the continuation's PM torque
-                self.notes.append(f"clutch-fixed relaxed solve: IPOPT {err.status}; gears from the last step")
-                if not quiet:
-                    print(f"  benchmark NLP: {self.notes[-1]}")
-            _, Z = self._split(x)
-            gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM)
-            stroke = None
-            best = None
-            tried: set = set()
-            for passes in range(1, self.options.rounding_passes + 1):
-                tried.add((gears.tobytes(), engaged.tobytes()))
-                lbx, ubx = self.bounds(gears, engaged)
-                try:
-                    sol, stats, t = self._run(self._integer_guess(x, gears, engaged, stroke), lbx, ubx,
-                                              f"integer pass {passes}: gears and clutch fixed", quiet)
-                except SolverFailure as err:
-                    if best is None:
-                        raise
-                    self.notes.append(f"integer pass {passes}: IPOPT {err.status}; the best earlier pass is kept")
-                    if not quiet:  # a later pass is an improvement attempt; the best solved pass stands
-                        print(f"  benchmark NLP: {self.notes[-1]}")
-                    sol = None
-                if sol is not None:
-                    t_solve += t
-                    iterations += int(stats.get("iter_count", 0))
-                    if best is None or float(sol["f"]) < float(best[1]["f"]) - 1e-9:
-                        best = (np.asarray(sol["x"]).ravel(), sol, stats)
-                # next candidate from the best integer solution: the model's best gear at its PM torque and the
-                # clutch opened where the stroke is zero; stop when that was tried already
-                x = best[0]
-                _, Z = self._split(x)
-                gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM)
-                engaged = (self.clutch_state(x) * (((Z[I_XP] + Z[I_XM]) > 1e-4) | (self.needs_pm > 0))
-                           ).astype(float)
-                stroke = None
-                if (gears.tobytes(), engaged.tobytes()) in tried:
-                    break
-            x, sol, stats = best
+            (x, sol, stats), passes, n_iter, t = self._round(x, threshold, quiet)
+            t_solve += t
+            iterations += n_iter
             status = stats.get("return_status", "unknown")
         return self._solution(x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve, status)
+
+    def _round(self, x: np.ndarray, threshold: float, quiet: bool):
+        """Integer solution from a (continuation) solution ``x``: the clutch engaged where |x| > ``threshold`` (and
+        where the engine alone cannot follow the cycle), a solve with gears relaxed, each interval's best gear at
+        its PM torque, then integer solves while the best gear or an openable clutch changes (module docstring).
+
+        Returns ((x, sol, stats) of the best integer solve, passes, iterations, seconds); raises SolverFailure
+        when the first integer solve fails."""
+        iterations, t_solve = 0, 0.0
+        _, Z = self._split(x)
+        engaged = np.maximum((Z[I_XP] + Z[I_XM]) > threshold, self.needs_pm)
+        engaged = engaged.astype(float) * (self.ratio > 0)
+        # the clutch first, gears still relaxed (the gear that is best depends on the PM torque)
+        lbx, ubx = self.bounds(None, engaged)
+        try:
+            sol, stats, t = self._run(x, lbx, ubx, "clutch fixed, gears relaxed", quiet)
+            t_solve += t
+            iterations += int(stats.get("iter_count", 0))
+            x = np.asarray(sol["x"]).ravel()
+        except SolverFailure as err:  # the gears are then chosen at the continuation's PM torque
+            self.notes.append(f"clutch-fixed relaxed solve: IPOPT {err.status}; gears from the last step")
+            if not quiet:
+                print(f"  benchmark NLP: {self.notes[-1]}")
+        _, Z = self._split(x)
+        gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM)
+        best = None
+        tried: set = set()
+        passes = 0
+        for passes in range(1, self.options.rounding_passes + 1):
+            tried.add((gears.tobytes(), engaged.tobytes()))
+            lbx, ubx = self.bounds(gears, engaged)
+            try:
+                sol, stats, t = self._run(self._integer_guess(x, gears, engaged), lbx, ubx,
+                                          f"integer pass {passes}: gears and clutch fixed", quiet)
+            except SolverFailure as err:
+                if best is None:
+                    raise
+                self.notes.append(f"integer pass {passes}: IPOPT {err.status}; the best earlier pass is kept")
+                if not quiet:  # a later pass is an improvement attempt; the best solved pass stands
+                    print(f"  benchmark NLP: {self.notes[-1]}")
+                sol = None
+            if sol is not None:
+                t_solve += t
+                iterations += int(stats.get("iter_count", 0))
+                if best is None or float(sol["f"]) < float(best[1]["f"]) - 1e-9:
+                    best = (np.asarray(sol["x"]).ravel(), sol, stats)
+            # next candidate from the best integer solution: the model's best gear at its PM torque and the
+            # clutch opened where the stroke is zero; stop when that was tried already
+            x = best[0]
+            _, Z = self._split(x)
+            gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM)
+            engaged = (self.clutch_state(x) * (((Z[I_XP] + Z[I_XM]) > 1e-4) | (self.needs_pm > 0))).astype(float)
+            if (gears.tobytes(), engaged.tobytes()) in tried:
+                break
+        return best, passes, iterations, t_solve
 
     def clutch_state(self, x: np.ndarray) -> np.ndarray:
         """Clutch state (0/1) of an integer solution ``x``."""
