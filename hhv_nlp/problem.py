@@ -316,6 +316,8 @@ BENCHMARK_SPEC = {
     "max_iter": Field("int", 3000, lo=1),
     "tol": Field("number", 1e-6, lo=1e-12, hi=1.0),
     "rounding_passes": Field("int", 4, lo=1, hi=50),
+    "acceptable_tol": Field("number", None, lo=1e-12, hi=1e3),
+    "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
     "relaxed_only": Field("bool", False),
     "warm_start": Field("str", "none", choices=("none", "rules")),
 }

@@ -24,3 +24,8 @@ solver:
   transcription: trapezoidal   # the DP's step rule; hermite_simpson for a 4th-order rule
   terminal: penalty
   alpha_kg: 50
+  # the full cycle converges slowly (docs/benchmark.md): stop each solve at IPOPT's acceptable level once the
+  # objective changes by less than 1e-7 (relative) over 15 iterations, and allow 5000 iterations
+  acceptable_tol: 1.0e-2
+  acceptable_obj_change_tol: 1.0e-7
+  max_iter: 5000

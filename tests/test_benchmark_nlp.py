@@ -159,3 +159,51 @@ def test_cli_benchmark_bad_option_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "solver.transcription" in err and "hermite_simpson" in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_continuation_step_at_its_iteration_limit_hands_on_only_a_feasible_iterate(truck, launch_cycle):
+    """Continuation steps only prepare the rounding: at the iteration limit their last iterate is used if it meets
+    the constraints to FEASIBLE_AT_LIMIT (and noted), never otherwise; without the flag a solve always raises.
+    IPOPT's iterates are not monotone in feasibility, so a stand-in solver ends at the limit at a chosen point:
+    the relaxed solution (feasible) or the default guess (not)."""
+    from hhv_nlp.ocp.benchmark import FEASIBLE_AT_LIMIT
+
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3)
+    lbx, ubx = nlp.bounds()
+    relaxed, _, _ = nlp._run(nlp.initial_guess(), lbx, ubx, "relaxed", True)
+    g_fun = ca.Function("g", [nlp._X, nlp._nlp["p"]], [nlp._nlp["g"]])
+
+    class AtLimit:
+        def __init__(self, x):
+            self.x = x
+
+        def __call__(self, **kw):
+            return {"x": ca.DM(self.x), "g": g_fun(self.x, kw["p"]), "f": ca.DM(0.0)}
+
+        def stats(self):
+            return {"return_status": "Maximum_Iterations_Exceeded", "iter_count": 7}
+
+    feasible = np.asarray(relaxed["x"]).ravel()
+    infeasible = nlp.initial_guess()
+    assert nlp._violation({"x": feasible, "g": g_fun(feasible, [1.0, 0.0])}, lbx, ubx) <= FEASIBLE_AT_LIMIT
+    assert nlp._violation({"x": infeasible, "g": g_fun(infeasible, [1.0, 0.0])}, lbx, ubx) > 1e-3
+    for x, accepted in ((feasible, True), (infeasible, False)):
+        nlp._solver = lambda quiet, max_iter=None, x=x: AtLimit(x)
+        with pytest.raises(SolverFailure, match="Maximum_Iterations_Exceeded after 7 iterations"):
+            nlp._run(x, lbx, ubx, "step", True)
+        if accepted:
+            sol, stats, _ = nlp._run(x, lbx, ubx, "step", True, feasible_at_limit=True)
+            assert np.array_equal(np.asarray(sol["x"]).ravel(), feasible)
+            assert nlp.notes[-1].startswith("step: IPOPT Maximum_Iterations_Exceeded; its last iterate")
+        else:
+            with pytest.raises(SolverFailure, match="Maximum_Iterations_Exceeded"):
+                nlp._run(x, lbx, ubx, "step", True, feasible_at_limit=True)
+
+
+def test_acceptable_stop_ends_with_ipopts_acceptable_status_near_the_optimum(truck, launch_cycle):
+    opts = BenchmarkOptions(relaxed_only=True, acceptable_tol=1e-2, acceptable_obj_change_tol=1e-6)
+    loose = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, opts).solve()
+    tight = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, BenchmarkOptions(relaxed_only=True)).solve()
+    assert loose.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert loose.iterations <= tight.iterations
+    assert loose.relaxed_cost == pytest.approx(tight.relaxed_cost, abs=0.05)  # grams

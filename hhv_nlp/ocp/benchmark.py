@@ -76,6 +76,11 @@ class BenchmarkOptions:
     relaxed_only: bool = False
     warm_start: str = "none"  # none | rules (a baseline-rules simulation as the first guess)
     continuation_max_iter: int = 1500  # a continuation step that needs more is abandoned (rounding goes on)
+    # IPOPT's "acceptable" stop, off unless acceptable_tol is given: every solve also ends (status
+    # Solved_To_Acceptable_Level) after 15 iterations in a row with overall error <= acceptable_tol, constraint
+    # violation <= 1e-6 and relative objective change <= acceptable_obj_change_tol
+    acceptable_tol: float | None = None
+    acceptable_obj_change_tol: float = 1e-7
 
 
 @dataclass
@@ -369,8 +374,12 @@ class BenchmarkNLP:
         """IPOPT instances (quiet / printing, iteration limit), built on first use."""
         key = (quiet, max_iter or self.options.max_iter)
         if key not in self._solvers:
+            o = self.options
+            extra = None if o.acceptable_tol is None else {
+                "acceptable_tol": o.acceptable_tol, "acceptable_obj_change_tol": o.acceptable_obj_change_tol,
+                "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 15}
             self._solvers[key] = ca.nlpsol("benchmark", "ipopt", self._nlp,
-                                           ipopt_options(quiet, key[1], self.options.tol))
+                                           ipopt_options(quiet, key[1], o.tol, extra))
         return self._solvers[key]
 
     def _run(self, x0, lbx, ubx, what: str, quiet: bool, eps: float | None = None, max_iter: int | None = None,
