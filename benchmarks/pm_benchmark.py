@@ -1,6 +1,7 @@
 """Power-management benchmark figures (not unit tests): DP against the NLP, and solver times and memory.
 
     python benchmarks/pm_benchmark.py agreement   # NLP vs finest DP on cycle windows (minutes per window)
+    python benchmarks/pm_benchmark.py agreement --full --cycles nycc --fidelity adiabatic   # whole cycles
     python benchmarks/pm_benchmark.py dp          # full-cycle DP times and peak memory (one case per process)
 
 Record the printed tables in docs/benchmark.md and docs/benchmarks.md with the date.
@@ -32,7 +33,9 @@ def truck_of_benchmark():
     return build_truck(p.vehicle, p.design)
 
 
-def agreement(fidelities: list[str], cycles: list[str] | None = None) -> None:
+def agreement(fidelities: list[str], cycles: list[str] | None = None, full: bool = False,
+              options: BenchmarkOptions | None = None) -> None:
+    options = options or BenchmarkOptions()
     truck = truck_of_benchmark()
     print("| cycle window | fidelity | DP grid | DP cost [g] | NLP relaxed [g] | NLP integer [g] | gap [%] | "
           "gears equal [%] | NLP build + solve [s] | DP [s] |")
@@ -40,13 +43,13 @@ def agreement(fidelities: list[str], cycles: list[str] | None = None) -> None:
     for name, t0, t1 in WINDOWS:
         if cycles and name not in cycles:
             continue
-        c = load_cycle(name).window(t0, t1)
+        c = load_cycle(name) if full else load_cycle(name).window(t0, t1)
         for fid in fidelities:
             opts = DPOptions(soc_points=801) if fid != "thermal" else DPOptions(soc_points=201, temperature_points=41)
             dp = solve_dp(truck, c, fid, 0.5, 0.5, opts)
             t = time.perf_counter()
             try:
-                nlp = BenchmarkNLP(truck, c, fid, 0.5, 0.5, BenchmarkOptions()).solve()
+                nlp = BenchmarkNLP(truck, c, fid, 0.5, 0.5, options).solve()
             except SolverFailure as err:
                 print(f"| {c.name} | {fid} | | {dp.total_cost:.2f} | NLP failed: {err} | | | | | {dp.seconds:.1f} |",
                       flush=True)
@@ -77,10 +80,15 @@ def main() -> None:
     ap.add_argument("--fidelity", nargs="*", default=["adiabatic", "thermal"])
     ap.add_argument("--case", nargs=3, default=None)
     ap.add_argument("--cycles", nargs="*", default=None, help="only these cycles of the window list")
+    ap.add_argument("--full", action="store_true", help="whole cycles instead of their first 300 s")
+    ap.add_argument("--acceptable-tol", type=float, default=None,
+                    help="IPOPT acceptable stop as in problems/nlp_benchmark.yaml (with 5000 iterations)")
     args = ap.parse_args()
     if args.what == "agreement":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
-        agreement(args.fidelity, args.cycles)
+        opts = BenchmarkOptions() if args.acceptable_tol is None else BenchmarkOptions(
+            acceptable_tol=args.acceptable_tol, max_iter=5000)
+        agreement(args.fidelity, args.cycles, args.full, opts)
     elif args.what == "dp":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
         print("| case | solve [s] | peak memory of the process [GiB] | fuel [g] |")

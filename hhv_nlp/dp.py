@@ -72,7 +72,7 @@ def _dp(truck: Truck, fidelity: str, T_table, v):
 
 def _volume_at_pressure(truck: Truck, fidelity: str, T_table, p_pa: float) -> float:
     """Gas specific volume [m3/kg] where the pressure on the fidelity's path (isotherm or isentrope) is ``p_pa``;
-    0 if the path stays below it over the accumulator's range."""
+    0 if the path stays below it over the accumulator's range, inf if it stays above (no state is allowed)."""
     from scipy.optimize import brentq
 
     v_full, v_empty = acc.soc_bounds_volume(truck.accumulator)
@@ -84,7 +84,7 @@ def _volume_at_pressure(truck: Truck, fidelity: str, T_table, p_pa: float) -> fl
     if excess(v_lo) <= 0:
         return 0.0
     if excess(v_empty) > 0:
-        return float(v_empty)
+        return float("inf")
     return brentq(excess, v_lo, v_empty, xtol=1e-12, rtol=1e-14)
 
 

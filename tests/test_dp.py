@@ -169,3 +169,4 @@ def test_pressure_limit_as_a_volume_bound(truck, fidelity):
     assert p(v_lim) == pytest.approx(p_lim, rel=1e-9)
     assert p(v_lim * (1 - 1e-4)) > p_lim > p(v_lim * (1 + 1e-4))
     assert D._volume_at_pressure(truck, fidelity, T_table, 1.01 * p(0.98 * v_full)) == 0.0
+    assert D._volume_at_pressure(truck, fidelity, T_table, 0.99 * p(v_empty)) == np.inf  # below the precharge

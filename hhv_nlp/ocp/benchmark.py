@@ -28,7 +28,8 @@ Integer decisions, in four steps:
 2. clutch continuation: the losses weighted by |x| / (|x| + eps) instead of the clutch variable, eps = 0.3, 0.1,
    0.03, 0.01 (``clutch_smoothing``). The relaxation prices a clutch engaged a fraction of the interval at that
    fraction of its losses and spreads thin strokes over many intervals; the continuation turns the fixed cost of
-   engagement on gradually, so the strokes concentrate where the PM pays for its losses;
+   engagement on gradually, so the strokes concentrate where the PM pays for its losses. A step that ends at its
+   iteration limit hands its last iterate on if that meets every constraint to FEASIBLE_AT_LIMIT (noted);
 3. clutch rounded (engaged where |x| > the last eps, and wherever the engine alone cannot follow the cycle), gears
    still relaxed; then each interval's best gear at the solved PM torque, from the model (the DP's own rule);
 4. integer solves with gears and clutch fixed, repeated while the best gear at the new PM torque, or a clutch that
