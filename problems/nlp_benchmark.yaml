@@ -1,9 +1,9 @@
 # The optimal power-management benchmark as a direct-collocation NLP (paper §8, docs/benchmark.md) at the Table 3
 # start-#1 design: the problem of problems/dp_benchmark.yaml (design, cycle, fidelity, SOC, terminal penalty),
 # with task benchmark instead of dp. Replace the cycle by any CSV file to pose the same problem to both.
-# Known limitation (2026-12-14): on the full 2140 s cycle the relaxed solve does not converge within IPOPT's
-# 3000 iterations (about 26 min) and the run ends with that status; the 300 s part (nlp_benchmark_part.yaml)
-# solves in about 2.5 min. See docs/benchmark.md, "What is not done".
+# On the full 2140 s cycle it takes tens of minutes (2026-12-15: about 41 min for the adiabatic variant, with
+# the acceptable stop below; docs/benchmark.md, "What is not done"); the 300 s part (nlp_benchmark_part.yaml)
+# solves in under 2 min.
 name: nlp_benchmark
 task: benchmark
 powertrain: hybrid

@@ -1,8 +1,8 @@
 # The benchmark NLP with the thermal accumulator (gas temperature a second state, wall heat transfer): the
-# fidelity variant of problems/nlp_benchmark.yaml. The DP does not solve this fidelity yet (docs/benchmark.md).
-# Known limitation (2026-12-14): on the full 2140 s cycle the relaxed solve does not converge within IPOPT's
-# 3000 iterations (about 26 min) and the run ends with that status; the 300 s part (nlp_benchmark_part.yaml)
-# solves in about 2.5 min. See docs/benchmark.md, "What is not done".
+# fidelity variant of problems/nlp_benchmark.yaml; problems/dp_benchmark_thermal.yaml poses it to the DP.
+# On the full 2140 s cycle it takes tens of minutes (2026-12-15: about 41 min for the adiabatic variant, with
+# the acceptable stop below; docs/benchmark.md, "What is not done"); the 300 s part (nlp_benchmark_part.yaml)
+# solves in under 2 min.
 name: nlp_benchmark_thermal
 task: benchmark
 powertrain: hybrid
@@ -23,3 +23,8 @@ solver:
   transcription: trapezoidal   # the DP's step rule; hermite_simpson for a 4th-order rule
   terminal: penalty
   alpha_kg: 50
+  # the full cycle converges slowly (docs/benchmark.md): stop each solve at IPOPT's acceptable level once the
+  # objective changes by less than 1e-7 (relative) over 15 iterations, and allow 5000 iterations
+  acceptable_tol: 1.0e-2
+  acceptable_obj_change_tol: 1.0e-7
+  max_iter: 5000
