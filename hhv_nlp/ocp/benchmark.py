@@ -525,10 +525,8 @@ class BenchmarkNLP:
         _, Z = self._split(x)
         return (Z[I_E] > 0.5).astype(float)
 
-    def _integer_guess(self, x: np.ndarray, gears: np.ndarray, engaged: np.ndarray,
-                       stroke: np.ndarray | None = None) -> np.ndarray:
-        """The previous solution projected on the fixed gears and clutch (the gear carries the engine's share),
-        with the stroke guess ``stroke`` where given."""
+    def _integer_guess(self, x: np.ndarray, gears: np.ndarray, engaged: np.ndarray) -> np.ndarray:
+        """The previous solution projected on the fixed gears and clutch (the gear carries the engine's share)."""
         G = self.G
         S, Z = self._split(x)
         Z = Z.copy()
@@ -537,8 +535,6 @@ class BenchmarkNLP:
         Z[5:5 + G] = onehot
         Z[5 + G:] = np.maximum(onehot * share, self.Tg_min * onehot)
         Z[I_E] = engaged * (self.ratio > 0)
-        if stroke is not None:
-            Z[I_XP], Z[I_XM] = np.maximum(stroke, 0.0), np.maximum(-stroke, 0.0)
         Z[I_XP] *= Z[I_E]
         Z[I_XM] *= Z[I_E]
         return self._join(S, Z)
