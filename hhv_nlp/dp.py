@@ -260,7 +260,8 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
 
     def step_costs(k, v0, J_next, dp0=None):
         """(cost matrix over (states, strokes), next-state volumes, PM torques) at interval k."""
-        if ratio[k] > 0 and np.any(grid[k] != 0):
+        active = ratio[k] > 0 and np.any(grid[k] != 0)
+        if active:
             dp0 = _dp(truck, fidelity, T_table, v0) if dp0 is None else dp0
             x_dem = _stroke_for_demand(truck, T_req[k], ratio[k], w_pm[k], dp0)
             xs = np.concatenate([np.broadcast_to(x_grid[None, :], (len(v0), len(x_grid))), x_dem[:, None]], axis=1)
@@ -276,7 +277,7 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
         with np.errstate(invalid="ignore"):
             ok = np.isfinite(v1) & (v1 >= v_limit)
         Jn = _interp_finite(np.where(ok, soc1, np.nan).ravel(), soc_g, J_next).reshape(soc1.shape)
-        return f + Jn, v1, T, (xs if ratio[k] > 0 and np.any(grid[k] != 0) else np.zeros_like(v1))
+        return f + Jn, v1, T, (xs if active else np.zeros_like(v1))
 
     J = np.empty((N + 1, options.soc_points))
     J[N] = terminal(soc_g)
@@ -424,9 +425,7 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
         nonlocal clamps
         active = ratio[k] > 0 and np.any(grid[k] != 0)
         if active:
-            T_sh = required_input(T_req[k], ratio[k], truck.pm.box_efficiency)
-            x_dem = pm.stroke_for_torque(truck.pm, truck.pm_displacement_m3, T_sh, w_pm[k],
-                                         truck.pressure_difference(v0, T0))
+            x_dem = _stroke_for_demand(truck, T_req[k], ratio[k], w_pm[k], truck.pressure_difference(v0, T0))
             xs = np.concatenate([np.broadcast_to(x_grid[None, :], (len(v0), len(x_grid))), x_dem[:, None]], axis=1)
         else:
             xs = np.zeros((len(v0), 1))

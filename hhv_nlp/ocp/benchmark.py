@@ -401,14 +401,17 @@ class BenchmarkNLP:
             viol = self._violation(sol, lbx, ubx)
             if not (feasible_at_limit and status == "Maximum_Iterations_Exceeded" and viol <= FEASIBLE_AT_LIMIT):
                 raise SolverFailure(f"benchmark NLP ({what})", status, stats.get("iter_count"))
-            self.notes.append(f"{what}: IPOPT {status}; its last iterate (constraint violation {viol:.1e}) "
-                              "was used")
-            if not quiet:
-                print(f"  benchmark NLP: {self.notes[-1]}")
+            self._note(f"{what}: IPOPT {status}; its last iterate (constraint violation {viol:.1e}) was used", quiet)
         if not quiet:
             print(f"  benchmark NLP: {what}: cost {float(sol['f']):.3f} g, {stats.get('iter_count')} iterations, "
                   f"{time.perf_counter() - t0:.1f} s")
         return sol, stats, time.perf_counter() - t0
+
+    def _note(self, text: str, quiet: bool, printed_suffix: str = "") -> None:
+        """Record a heuristic step that did not succeed (``notes``, reported in the results) and print it."""
+        self.notes.append(text)
+        if not quiet:
+            print(f"  benchmark NLP: {text}{printed_suffix}")
 
     def _violation(self, sol, lbx, ubx) -> float:
         """Largest violation of a constraint or bound at a solver's returned point."""
@@ -451,9 +454,8 @@ class BenchmarkNLP:
                                               feasible_at_limit=True)
                 except SolverFailure as err:
                     # a continuation step only improves the rounding: keep the last solved step and go on
-                    self.notes.append(f"clutch continuation stopped at eps = {eps:g}: IPOPT {err.status}")
-                    if not quiet:
-                        print(f"  benchmark NLP: {self.notes[-1]}; rounding from the last solved step")
+                    self._note(f"clutch continuation stopped at eps = {eps:g}: IPOPT {err.status}", quiet,
+                               "; rounding from the last solved step")
                     break
                 t_solve += t
                 iterations += int(stats.get("iter_count", 0))
@@ -484,9 +486,7 @@ class BenchmarkNLP:
             iterations += int(stats.get("iter_count", 0))
             x = np.asarray(sol["x"]).ravel()
         except SolverFailure as err:  # the gears are then chosen at the continuation's PM torque
-            self.notes.append(f"clutch-fixed relaxed solve: IPOPT {err.status}; gears from the last step")
-            if not quiet:
-                print(f"  benchmark NLP: {self.notes[-1]}")
+            self._note(f"clutch-fixed relaxed solve: IPOPT {err.status}; gears from the last step", quiet)
         _, Z = self._split(x)
         gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM)
         best = None
@@ -501,9 +501,8 @@ class BenchmarkNLP:
             except SolverFailure as err:
                 if best is None:
                     raise
-                self.notes.append(f"integer pass {passes}: IPOPT {err.status}; the best earlier pass is kept")
-                if not quiet:  # a later pass is an improvement attempt; the best solved pass stands
-                    print(f"  benchmark NLP: {self.notes[-1]}")
+                # a later pass is an improvement attempt; the best solved pass stands
+                self._note(f"integer pass {passes}: IPOPT {err.status}; the best earlier pass is kept", quiet)
                 sol = None
             if sol is not None:
                 t_solve += t
