@@ -2,6 +2,7 @@
 
     python benchmarks/pm_benchmark.py agreement   # NLP vs finest DP on cycle windows (minutes per window)
     python benchmarks/pm_benchmark.py agreement --full --cycles nycc --fidelity adiabatic   # whole cycles
+    python benchmarks/pm_benchmark.py agreement --engine-map convex   # both solvers on the convex engine map
     python benchmarks/pm_benchmark.py dp          # full-cycle DP times and peak memory (one case per process)
 
 Record the printed tables in docs/benchmark.md and docs/benchmarks.md with the date.
@@ -28,15 +29,16 @@ from hhv_nlp.problem import load_problem
 WINDOWS = [("fmtv", 0, 300), ("nycc", 0, 300), ("wvu_city", 0, 300), ("cbd_truck", 0, 300)]
 
 
-def truck_of_benchmark():
+def truck_of_benchmark(map_fit: str = "spline"):
     p = load_problem("problems/dp_benchmark.yaml")
+    p.vehicle["engine"]["map_fit"] = map_fit
     return build_truck(p.vehicle, p.design)
 
 
 def agreement(fidelities: list[str], cycles: list[str] | None = None, full: bool = False,
-              options: BenchmarkOptions | None = None) -> None:
+              options: BenchmarkOptions | None = None, map_fit: str = "spline") -> None:
     options = options or BenchmarkOptions()
-    truck = truck_of_benchmark()
+    truck = truck_of_benchmark(map_fit)
     print("| cycle window | fidelity | DP grid | DP cost [g] | NLP relaxed [g] | NLP integer [g] | gap [%] | "
           "gears equal [%] | NLP build + solve [s] | DP [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -83,12 +85,15 @@ def main() -> None:
     ap.add_argument("--full", action="store_true", help="whole cycles instead of their first 300 s")
     ap.add_argument("--acceptable-tol", type=float, default=None,
                     help="IPOPT acceptable stop as in problems/nlp_benchmark.yaml (with 5000 iterations)")
+    ap.add_argument("--engine-map", choices=("spline", "convex"), default="spline",
+                    help="the engine map fit both solvers use (vehicle key engine.map_fit, docs/models.md)")
     args = ap.parse_args()
     if args.what == "agreement":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
         opts = BenchmarkOptions() if args.acceptable_tol is None else BenchmarkOptions(
             acceptable_tol=args.acceptable_tol, max_iter=5000)
-        agreement(args.fidelity, args.cycles, args.full, opts)
+        print(f"engine map: {args.engine_map}")
+        agreement(args.fidelity, args.cycles, args.full, opts, args.engine_map)
     elif args.what == "dp":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
         print("| case | solve [s] | peak memory of the process [GiB] | fuel [g] |")

@@ -57,6 +57,7 @@ VEHICLE_SPEC: dict[str, Any] = {
         "fuel_density_kg_l": Field("number", lo=0.5, hi=1.2),
         "fuel_cut_overrun": Field("bool", False),
         "map_smoothing": Field("number", 1e-6, lo=0.0, hi=1e-2),
+        "map_fit": Field("str", "spline", choices=("spline", "convex")),
     },
     "transmission": {
         "gear_ratios": Field("numbers", lo=0.1, hi=20.0, min_length=1),
@@ -316,6 +317,8 @@ BENCHMARK_SPEC = {
     "max_iter": Field("int", 3000, lo=1),
     "tol": Field("number", 1e-6, lo=1e-12, hi=1.0),
     "rounding_passes": Field("int", 4, lo=1, hi=50),
+    "clutch_search_passes": Field("int", 8, lo=0, hi=200),
+    "clutch_search_fraction": Field("number", 0.25, lo=1e-6, hi=1.0),
     "acceptable_tol": Field("number", None, lo=1e-12, hi=1e3),
     "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
     "relaxed_only": Field("bool", False),

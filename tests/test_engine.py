@@ -103,3 +103,46 @@ def test_fuel_rises_with_torque(engine):
     # above the band (high speed) it rises strictly with every step
     m = engine.fuel_rate(220.0, np.linspace(10, 700 * k / k, 70))
     assert np.all(np.diff(m) > 0)
+
+
+@pytest.fixture(scope="module")
+def convex_engine():
+    return Engine(EngineMapData.load(), map_fit="convex")
+
+
+def test_convex_fit_is_convex_in_torque_below_full_load(engine, convex_engine):
+    """d2 mdot / dT2 of the model itself (CasADi Hessian of the interpolant, not of the fitted rows) over the
+    operating range. The convex fit's rows are convex; the cubic B-spline through them ripples where a row is
+    nearly straight, measured at most 2.4 % of the largest curvature below zero. The data map's most negative
+    curvature is larger than its largest positive one (measured 124 %)."""
+    w, T = ca.SX.sym("w"), ca.SX.sym("T")
+    worst = {}
+    for name, eng in (("spline", engine), ("convex", convex_engine)):
+        h = ca.Function("h", [w, T], [ca.hessian(eng.fuel_rate(w, T, 1.0), T)[0]])
+        ws = np.linspace(eng.idle_speed_rad_s, 0.95 * eng.high_idle_speed_rad_s, 25)
+        d2 = np.array([float(h(wi, Ti)) for wi in ws for Ti in np.linspace(1.0, float(eng.max_torque(wi, 1.0)), 30)])
+        worst[name] = -d2.min() / d2.max()
+    assert worst["convex"] <= 0.05
+    assert worst["spline"] >= 0.5
+
+
+def test_convex_fit_stays_close_to_the_measured_cells(convex_engine):
+    """Measured 2026-12-15: median 0.6 %, worst 4.9 % (near full load at 1440 rpm) on the trusted cells."""
+    d = convex_engine.data
+    k = convex_engine.scale(1.0)
+    W, T = np.meshgrid(d.speed_rad_s, d.torque_nm, indexing="ij")
+    inside = convex_engine.trusted_cells()
+    rel = np.abs(convex_engine.fuel_rate(W, T * k, 1.0) / (d.fuel_g_s * k) - 1)[inside]
+    assert np.median(rel) <= 0.01
+    assert rel.max() <= 0.06
+    # positive and rising with torque wherever the engine can run
+    ws = np.linspace(convex_engine.idle_speed_rad_s, convex_engine.high_idle_speed_rad_s - 20.0, 40)
+    Ws, Ts = np.meshgrid(ws, np.linspace(0.0, 1300.0, 131), indexing="ij")
+    ok = Ts + 50.0 <= convex_engine.max_torque(Ws, 1.0)
+    assert np.all(convex_engine.fuel_rate(Ws, Ts)[ok] > 0)
+    assert np.all((convex_engine.fuel_rate(Ws, Ts + 50.0) - convex_engine.fuel_rate(Ws, Ts))[ok] > 0)
+
+
+def test_unknown_map_fit_is_refused():
+    with pytest.raises(ValueError, match="map_fit"):
+        Engine(EngineMapData.load(), map_fit="polynomial")

@@ -13,6 +13,12 @@ The table is turned into a C2 surface in three steps (documented in docs/models.
 2. the grid is extended to the governor's high idle by linear extrapolation in speed;
 3. a least-squares smoothing bicubic spline (scipy) is resampled on the grid and carried by CasADi's
    ``interpolant(..., 'bspline')``, which evaluates on SX/MX (NLPs) and on numpy arrays (simulation, DP).
+
+``map_fit = "convex"`` replaces step 3 by a fit that is convex in torque at every speed (see
+:meth:`Engine.convex_rows`): the data map is concave in torque at about 40 % of its second differences (test noise
+and ADVISOR's interpolation), which gives an optimiser local minima; the convex fit has none in torque, at a cost
+of 0.6 % median (4.9 % worst) deviation from the measured cells. It is a different engine model: DP, NLP and rules
+must all use it for a comparison (a vehicle-file key, so they do).
 """
 
 from __future__ import annotations
@@ -75,6 +81,15 @@ class Engine:
     high_idle_speed_rad_s: float = 2700 * RPM
     smoothing: float = 1e-6
     fuel_cut_overrun: bool = False
+    map_fit: str = "spline"  # spline (smoothing spline of the data) | convex (convex in torque at each speed)
+
+    MAP_FITS = ("spline", "convex")
+    CONVEX_KNOTS_NM = tuple(float(t) for t in range(100, 1100, 100))  # hinge knots of the convex fit (unscaled)
+    CONVEX_OUTSIDE_WEIGHT = 0.1  # weight of the fill-in cells (Willans line, beyond full load) in the convex fit
+
+    def __post_init__(self):
+        if self.map_fit not in self.MAP_FITS:
+            raise ValueError(f"engine map_fit {self.map_fit!r}: expected one of {', '.join(self.MAP_FITS)}")
 
     # ------------------------------------------------------------------ table preparation
     BOUNDARY_MARGIN_NM = 25.0  # cells closer than this to the full-load curve are ADVISOR boundary fill-ins
@@ -133,9 +148,35 @@ class Engine:
         F_ext = F[-1] + np.outer(w_ext - w[-1], slope_w)
         return np.concatenate([w, w_ext]), T, np.vstack([F, F_ext])
 
+    def convex_rows(self) -> np.ndarray:
+        """The extended table with each speed row replaced by a least-squares fit convex in torque [g/s].
+
+        Basis per row: 1, T, T^2 and the hinges (T - t_m)_+^3 at ``CONVEX_KNOTS_NM``; the coefficients of T^2 and
+        of the hinges are constrained to be >= 0 (scipy ``lsq_linear``), so each row is a sum of convex C2
+        functions. Cells below full load (less ``BOUNDARY_MARGIN_NM``) weigh 1, the fill-ins around them
+        ``CONVEX_OUTSIDE_WEIGHT`` (they keep the fit bounded in the governor rows, where few cells are data).
+        """
+        from scipy.optimize import lsq_linear
+
+        w, T, F = self._extended_table
+        tm = np.asarray(self._tmax_table(w)).ravel()
+        knots = np.asarray(self.CONVEX_KNOTS_NM)
+        # torque in kN m keeps the columns of the basis O(1)
+        A = np.column_stack([np.ones_like(T), T / 1e3, (T / 1e3) ** 2, np.maximum(T[:, None] - knots, 0.0) ** 3 / 1e9])
+        lower = np.r_[-np.inf, -np.inf, np.zeros(A.shape[1] - 2)]
+        out = np.empty_like(F)
+        for i in range(len(w)):
+            wt = np.where(T <= tm[i] - self.BOUNDARY_MARGIN_NM, 1.0, self.CONVEX_OUTSIDE_WEIGHT)
+            coef = lsq_linear(A * wt[:, None], F[i] * wt, bounds=(lower, np.inf)).x
+            out[i] = A @ coef
+        return out
+
     @cached_property
     def _fuel_table(self) -> SmoothTable:
         w, T, F = self._extended_table
+        if self.map_fit == "convex":
+            # already smooth: the cubic B-spline interpolates it (a smoothing spline cannot reach its target here)
+            return SmoothTable("fuel_rate_unscaled_convex", [w, T], self.convex_rows())
         spl = RectBivariateSpline(w, T, F, kx=3, ky=3, s=self.smoothing * F.size)
         return SmoothTable("fuel_rate_unscaled", [w, T], spl(w, T))
 

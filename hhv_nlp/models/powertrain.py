@@ -97,7 +97,7 @@ def build_truck(vehicle: dict, design: dict) -> Truck:
     engine = Engine(_engine_map(), base_scale=e["base_scale"], idle_speed_rad_s=e["idle_speed_rpm"] * RPM,
                     rated_speed_rad_s=e["rated_speed_rpm"] * RPM,
                     high_idle_speed_rad_s=e["high_idle_speed_rpm"] * RPM, smoothing=e["map_smoothing"],
-                    fuel_cut_overrun=e["fuel_cut_overrun"])
+                    fuel_cut_overrun=e["fuel_cut_overrun"], map_fit=e["map_fit"])
     converter = TorqueConverter(tuple(tc["speed_ratio"]), tuple(tc["torque_ratio"]), tuple(tc["capacity_factor"]))
     driveline = Driveline(tuple(tr["gear_ratios"]), tuple(tr["gear_efficiencies"]), tr["final_drive_ratio"],
                           tr["final_drive_efficiency"], vv["wheel_radius_m"], converter, e["inertia_kg_m2"])

@@ -33,7 +33,18 @@ Integer decisions, in four steps:
 3. clutch rounded (engaged where |x| > the last eps, and wherever the engine alone cannot follow the cycle), gears
    still relaxed; then each interval's best gear at the solved PM torque, from the model (the DP's own rule);
 4. integer solves with gears and clutch fixed, repeated while the best gear at the new PM torque, or a clutch that
-   can open (zero stroke), changes anything (``rounding_passes``); the best integer solution is returned.
+   can open (zero stroke), changes anything (``rounding_passes``);
+5. clutch search (``clutch_search_passes``): the best integer solution's own multipliers price every interval's
+   alternatives. With the nodes' states held, the part of the Lagrangian that depends on interval k's controls is
+   H_k(u) = fuel_k(u) + lambda_k' defect_k(s_k, s_k+1, u) (lambda_k: multipliers of its defect constraints, the
+   costate; -lambda_k is the cost-to-go's slope in g per unit state), evaluated for "declutched" and for engaged
+   strokes on a grid of 81 plus its own stroke, each with the best gear at the resulting PM torque. Intervals
+   whose best alternative flips the clutch are sorted by the H they save; the top ``clutch_search_fraction`` of
+   them are flipped (gear set to the alternative's) and the integer problem re-solved. A better solution is
+   kept and re-priced; a worse one halves the fraction, and a single flip that fails is not tried again. The
+   prices are first order (the flips interact through the states, and the cost-to-go is not linear over a full
+   stroke), so every move is checked by a re-solve and the returned cost never rises. The best integer solution
+   is returned.
 
 Dynamics through :func:`hhv_nlp.ocp.transcription.interval_defect` (control held over the interval):
 trapezoidal, which is the DP's step rule (flows at both nodes, PM torque at the mean pressure difference), or
@@ -82,6 +93,8 @@ class BenchmarkOptions:
     # violation <= 1e-6 and relative objective change <= acceptable_obj_change_tol
     acceptable_tol: float | None = None
     acceptable_obj_change_tol: float = 1e-7
+    clutch_search_passes: int = 8  # re-solves of the costate-priced clutch search (step 5); 0: off
+    clutch_search_fraction: float = 0.25  # share of the priced flips tried in the first move
 
 
 @dataclass
@@ -461,9 +474,14 @@ class BenchmarkNLP:
                 iterations += int(stats.get("iter_count", 0))
                 x = np.asarray(sol["x"]).ravel()
                 threshold = eps
-            (x, sol, stats), passes, n_iter, t = self._round(x, threshold, quiet)
+            best, passes, n_iter, t = self._round(x, threshold, quiet)
             t_solve += t
             iterations += n_iter
+            if self.options.clutch_search_passes > 0:
+                best, n_iter, t = self._clutch_search(best, quiet)
+                t_solve += t
+                iterations += n_iter
+            x, sol, stats = best
             status = stats.get("return_status", "unknown")
         return self._solution(x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve, status)
 
@@ -519,6 +537,116 @@ class BenchmarkNLP:
                 break
         return best, passes, iterations, t_solve
 
+    STROKE_CANDIDATES = 81  # engaged strokes priced per interval by the clutch search (plus the interval's own)
+
+    def _candidate_function(self) -> ca.Function:
+        """(defect, PM propshaft torque) of one interval for a held stroke x and clutch e between node states s0,
+        s1: the NLP's own interval model (the box loss taken at its direction-aware value)."""
+        if not hasattr(self, "_candidate"):
+            truck, nx = self.truck, self.nx
+            s0, s1 = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx)
+            x, e, w_pm, ratio, dt = (ca.SX.sym(n) for n in ("x", "e", "w_pm", "ratio", "dt"))
+            xp, xm = ca.fmax(x, 0.0), ca.fmax(-x, 0.0)
+            defect, dp_mean = interval_defect(lambda s: self._rhs(s, xp, xm, e, w_pm), s0, s1, dt,
+                                              self.options.transcription)
+            T_sh = pm.shaft_torque(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm, dp_mean, e)
+            eta = truck.pm.box_efficiency
+            T_pm = ca.fmin(ratio * eta * T_sh, ratio * T_sh / eta)
+            self._candidate = ca.Function("candidate", [s0, s1, x, e, w_pm, ratio, dt], [defect, T_pm])
+        return self._candidate
+
+    def clutch_prices(self, x: np.ndarray, lam_g: np.ndarray):
+        """Costate prices of every interval's alternatives at solution ``x`` with constraint multipliers ``lam_g``
+        (module docstring, step 5).
+
+        Returns (H (N, n_c) [g], strokes (N, n_c), gears (N, n_c)): column 0 is the declutched unit, columns 1 ..
+        n_c - 2 engaged strokes on a uniform grid over [-1, 1], the last column the interval's own stroke engaged;
+        inf where an alternative is impossible (no gear delivers the engine's share, or the box is not connected).
+        """
+        N, nx = self.cycle.n_intervals, self.nx
+        S, Z = self._split(x)
+        lam = np.asarray(lam_g).ravel()[: self.n_eq * N].reshape(N, self.n_eq).T[:nx]
+        own = Z[I_XP] - Z[I_XM]
+        strokes = np.concatenate([np.zeros((N, 1)), np.tile(np.linspace(-1.0, 1.0, self.STROKE_CANDIDATES), (N, 1)),
+                                  own[:, None]], axis=1)
+        n_c = strokes.shape[1]
+        clutch = np.ones_like(strokes)
+        clutch[:, 0] = 0.0
+
+        def rep(a):
+            return np.repeat(a, n_c)[None, :]
+
+        defect, T_pm = self._candidate_function().map(N * n_c)(
+            np.repeat(S[:, :-1], n_c, axis=1), np.repeat(S[:, 1:], n_c, axis=1), strokes.ravel()[None, :],
+            clutch.ravel()[None, :], rep(self.w_pm), rep(self.ratio), rep(self.cycle.dt))
+        active = np.repeat(self.ratio > 0, n_c)
+        T_pm = np.where(active, np.asarray(T_pm).ravel(), 0.0)
+        c = self.cycle
+        rate, gear = best_gear(self.truck, np.repeat(c.v_mean, n_c), np.repeat(c.accel, n_c),
+                               np.repeat(self.T_req, n_c) - T_pm)
+        moving = np.repeat(self.moving, n_c)
+        dt = np.repeat(c.dt, n_c)
+        fuel = np.where(moving, rate, np.repeat(self.P[P_FIDLE], n_c)) * dt
+        H = fuel + np.sum(np.repeat(lam, n_c, axis=1) * np.asarray(defect), axis=0)
+        H = np.where(active | (np.arange(N * n_c) % n_c == 0), H, np.inf)
+        gear = np.where(moving, gear, 0)
+        return H.reshape(N, n_c), strokes, gear.reshape(N, n_c)
+
+    def _clutch_search(self, best, quiet: bool):
+        """Step 5 of the module docstring from the best integer solution ``best`` = (x, sol, stats).
+        Returns (best, iterations, seconds)."""
+        N = self.cycle.n_intervals
+        fraction = self.options.clutch_search_fraction
+        barred: set[int] = set()  # single flips that did not pay
+        failures: list[str] = []
+        iterations, t_solve, accepted = 0, 0.0, 0
+        for n in range(1, self.options.clutch_search_passes + 1):
+            x, sol, _ = best
+            H, _, gears_c = self.clutch_prices(x, sol["lam_g"])
+            engaged = self.clutch_state(x)
+            gear = self.solution_gears(x)
+            h_now = np.where(engaged > 0.5, H[:, -1], H[:, 0])
+            j = np.argmin(H, axis=1)
+            gain = h_now - H[np.arange(N), j]
+            flip = ((j > 0) != (engaged > 0.5)) & (gain > 1e-9) & ~(self.needs_pm > 0)
+            idx = np.array([k for k in np.nonzero(flip)[0] if k not in barred], dtype=int)
+            if len(idx) == 0:
+                break
+            top = idx[np.argsort(-gain[idx])[: max(1, int(round(fraction * len(idx))))]]
+            new_engaged, new_gear = engaged.copy(), gear.copy()
+            new_engaged[top] = 1.0 - engaged[top]
+            new_gear[top] = gears_c[top, j[top]]
+            lbx, ubx = self.bounds(new_gear, new_engaged)
+            what = f"clutch search {n}: {len(top)} of {len(idx)} priced flips (saving {gain[top].sum():.2f} g)"
+            try:
+                cand = self._run(self._integer_guess(x, new_gear, new_engaged), lbx, ubx, what, quiet)
+            except SolverFailure as err:
+                failures.append(err.status)
+                cand = None
+            if cand is not None:
+                sol_c, stats_c, t = cand
+                t_solve += t
+                iterations += int(stats_c.get("iter_count", 0))
+                if float(sol_c["f"]) < float(sol["f"]) - 1e-6:
+                    best = (np.asarray(sol_c["x"]).ravel(), sol_c, stats_c)
+                    accepted += 1
+                    continue
+            if len(top) == 1:
+                barred.add(int(top[0]))
+            fraction /= 2.0
+        if failures:
+            self._note(f"clutch search: {len(failures)} re-solve(s) failed (IPOPT {', '.join(sorted(set(failures)))}); "
+                       "those moves were rejected", quiet)
+        if not quiet:
+            print(f"  benchmark NLP: clutch search: {accepted} move(s) accepted, cost {float(best[1]['f']):.3f} g")
+        return best, iterations, t_solve
+
+    def solution_gears(self, x: np.ndarray) -> np.ndarray:
+        """Gear (0 stopped) of a solution ``x``: the heaviest weight among the allowed gears."""
+        _, Z = self._split(x)
+        w = Z[5:5 + self.G]
+        return np.where(self.moving, np.argmax(np.where(self.allowed, w, -1.0), axis=0) + 1, 0)
+
     def clutch_state(self, x: np.ndarray) -> np.ndarray:
         """Clutch state (0/1) of an integer solution ``x``."""
         _, Z = self._split(x)
@@ -539,13 +667,12 @@ class BenchmarkNLP:
         return self._join(S, Z)
 
     def _solution(self, x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve, status):
-        G, ad = self.G, self.truck.accumulator
+        ad = self.truck.accumulator
         S, Z = self._split(x)
         soc = S[0]
         v = acc.specific_volume_from_soc(ad, soc)
         T_gas = np.asarray(self._gas_temperature(v, S[1] if self.nx == 2 else None), float)
-        w = Z[5:5 + G]
-        gear = np.where(self.moving, np.argmax(np.where(self.allowed, w, -1.0), axis=0) + 1, 0)
+        gear = self.solution_gears(x)
         fuel = np.asarray(self.fuel_fun(x)).ravel()
         return BenchmarkSolution(soc=soc, v=v, T_gas=T_gas, T_pm=Z[I_TPM] * KNM, x=Z[I_XP] - Z[I_XM],
                                  engaged=np.round(Z[I_E]), gear=gear, fuel_g=fuel, total_cost=float(sol["f"]),

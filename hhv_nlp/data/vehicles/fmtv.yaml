@@ -27,6 +27,7 @@ engine:
   fuel_density_kg_l: 0.839            # ADVISOR map file
   fuel_cut_overrun: false             # [C] true: no fuel while motored above idle
   map_smoothing: 1.0e-6               # [C] least-squares spline factor per grid point, (g/s)^2
+  map_fit: spline                     # [C] spline (of the data) | convex (convex in torque per speed, docs/models.md)
 transmission:
   gear_ratios: [6.929, 4.1846, 2.2371, 1.6911, 1.2, 0.8998, 0.783]                  # [A]
   gear_efficiencies: [0.9661, 0.9743, 0.9767, 0.9788, 0.985, 0.9772, 0.9761]      # [A]
