@@ -21,7 +21,7 @@ Decision variables of interval k (torques in kN m, so every variable is O(1)):
 Fuel of the interval: dt sum_g w_g mdot_g(T_g). Gears infeasible whatever the engine delivers (engine below idle in
 a locked gear, above high idle, or over full load with its own inertia and accessories alone) are fixed at w_g = 0.
 
-Integer decisions, in four steps:
+Integer decisions, in five steps:
 
 1. relaxed: gears and clutch continuous. It is the per-interval convex hull of the integer problem (time sharing
    inside an interval), so its cost is a lower bound, reported as ``relaxed_cost_g`` (up to local optimality);
