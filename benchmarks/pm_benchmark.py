@@ -21,6 +21,7 @@ import numpy as np
 
 from hhv_nlp.cycles import load_cycle
 from hhv_nlp.dp import DPOptions, solve_dp
+from hhv_nlp.models.engine import MAP_FITS
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions
 from hhv_nlp.ocp.ipopt import SolverFailure
@@ -85,7 +86,7 @@ def main() -> None:
     ap.add_argument("--full", action="store_true", help="whole cycles instead of their first 300 s")
     ap.add_argument("--acceptable-tol", type=float, default=None,
                     help="IPOPT acceptable stop as in problems/nlp_benchmark.yaml (with 5000 iterations)")
-    ap.add_argument("--engine-map", choices=("spline", "convex"), default="spline",
+    ap.add_argument("--engine-map", choices=MAP_FITS, default="spline",
                     help="the engine map fit both solvers use (vehicle key engine.map_fit, docs/models.md)")
     args = ap.parse_args()
     if args.what == "agreement":

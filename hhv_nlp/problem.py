@@ -17,6 +17,7 @@ import yaml
 from hhv_nlp.cycles import BUILTIN_CYCLES, Cycle, CycleError, load_cycle
 from hhv_nlp.data import data_path
 from hhv_nlp.models.accumulator import FIDELITIES
+from hhv_nlp.models.engine import MAP_FITS
 from hhv_nlp.schema import REQUIRED, Field, ProblemError, validate
 
 # Table 1 of the paper: design variables and their bounds.
@@ -57,7 +58,7 @@ VEHICLE_SPEC: dict[str, Any] = {
         "fuel_density_kg_l": Field("number", lo=0.5, hi=1.2),
         "fuel_cut_overrun": Field("bool", False),
         "map_smoothing": Field("number", 1e-6, lo=0.0, hi=1e-2),
-        "map_fit": Field("str", "spline", choices=("spline", "convex")),
+        "map_fit": Field("str", "spline", choices=MAP_FITS),
     },
     "transmission": {
         "gear_ratios": Field("numbers", lo=0.1, hi=20.0, min_length=1),

@@ -35,6 +35,7 @@ from hhv_nlp.models import mathops as mo
 from hhv_nlp.models.tables import SmoothTable
 
 RPM = np.pi / 30.0  # rad/s per rev/min
+MAP_FITS = ("spline", "convex")  # fits of the fuel map: smoothing spline of the data | convex in torque per speed
 
 
 @dataclass(frozen=True)
@@ -83,13 +84,12 @@ class Engine:
     fuel_cut_overrun: bool = False
     map_fit: str = "spline"  # spline (smoothing spline of the data) | convex (convex in torque at each speed)
 
-    MAP_FITS = ("spline", "convex")
     CONVEX_KNOTS_NM = tuple(float(t) for t in range(100, 1100, 100))  # hinge knots of the convex fit (unscaled)
     CONVEX_OUTSIDE_WEIGHT = 0.1  # weight of the fill-in cells (Willans line, beyond full load) in the convex fit
 
     def __post_init__(self):
-        if self.map_fit not in self.MAP_FITS:
-            raise ValueError(f"engine map_fit {self.map_fit!r}: expected one of {', '.join(self.MAP_FITS)}")
+        if self.map_fit not in MAP_FITS:
+            raise ValueError(f"engine map_fit {self.map_fit!r}: expected one of {', '.join(MAP_FITS)}")
 
     # ------------------------------------------------------------------ table preparation
     BOUNDARY_MARGIN_NM = 25.0  # cells closer than this to the full-load curve are ADVISOR boundary fill-ins

@@ -213,6 +213,14 @@ class BenchmarkNLP:
         _, dT = acc.rhs(ad, truck.thermal, v, T, q)
         return ca.vertcat(dsoc, dT / truck.thermal.ambient_temperature_k), dp
 
+    def _interval_dynamics(self, s0, s1, xp, xm, e, w_pm, dt):
+        """(defect of the transcription, PM shaft torque at the interval's mean pressure difference) for the stroke
+        parts and clutch held between node states ``s0`` and ``s1``; symbolic."""
+        truck = self.truck
+        defect, dp_mean = interval_defect(lambda s: self._rhs(s, xp, xm, e, w_pm), s0, s1, dt,
+                                          self.options.transcription)
+        return defect, pm.shaft_torque(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm, dp_mean, e)
+
     def _interval_function(self, gears: tuple[int, ...]) -> ca.Function:
         """The interval model with the engine evaluated in ``gears`` only (the gears the speed allows in the
         intervals it is used for; the others' weights are fixed at zero and their rows are zero)."""
@@ -228,9 +236,7 @@ class BenchmarkNLP:
         e = smooth * ax / (ax + eps) + (1 - smooth) * e_var
         w, Tg = z[5:5 + G], z[5 + G:]
         dt, w_pm, ratio, moving = p[P_DT], p[P_WPM], p[P_RATIO], p[P_MOVING]
-        defect, dp_mean = interval_defect(lambda s: self._rhs(s, xp, xm, e, w_pm), s0, s1, dt,
-                                          self.options.transcription)
-        T_sh = pm.shaft_torque(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm, dp_mean, e)
+        defect, T_sh = self._interval_dynamics(s0, s1, xp, xm, e, w_pm, dt)
         eta = truck.pm.box_efficiency
         fuel_rate, limits = 0.0, []
         for g in range(1, G + 1):
@@ -543,15 +549,11 @@ class BenchmarkNLP:
         """(defect, PM propshaft torque) of one interval for a held stroke x and clutch e between node states s0,
         s1: the NLP's own interval model (the box loss taken at its direction-aware value)."""
         if not hasattr(self, "_candidate"):
-            truck, nx = self.truck, self.nx
+            nx = self.nx
             s0, s1 = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx)
             x, e, w_pm, ratio, dt = (ca.SX.sym(n) for n in ("x", "e", "w_pm", "ratio", "dt"))
-            xp, xm = ca.fmax(x, 0.0), ca.fmax(-x, 0.0)
-            defect, dp_mean = interval_defect(lambda s: self._rhs(s, xp, xm, e, w_pm), s0, s1, dt,
-                                              self.options.transcription)
-            T_sh = pm.shaft_torque(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm, dp_mean, e)
-            eta = truck.pm.box_efficiency
-            T_pm = ca.fmin(ratio * eta * T_sh, ratio * T_sh / eta)
+            defect, T_sh = self._interval_dynamics(s0, s1, ca.fmax(x, 0.0), ca.fmax(-x, 0.0), e, w_pm, dt)
+            T_pm = transmit(T_sh, ratio, self.truck.pm.box_efficiency)
             self._candidate = ca.Function("candidate", [s0, s1, x, e, w_pm, ratio, dt], [defect, T_pm])
         return self._candidate
 
@@ -600,15 +602,17 @@ class BenchmarkNLP:
         barred: set[int] = set()  # single flips that did not pay
         failures: list[str] = []
         iterations, t_solve, accepted = 0, 0.0, 0
+        flip = None  # the priced flips of ``best``, computed again only when a move is accepted
         for n in range(1, self.options.clutch_search_passes + 1):
             x, sol, _ = best
-            H, _, gears_c = self.clutch_prices(x, sol["lam_g"])
-            engaged = self.clutch_state(x)
-            gear = self.solution_gears(x)
-            h_now = np.where(engaged > 0.5, H[:, -1], H[:, 0])
-            j = np.argmin(H, axis=1)
-            gain = h_now - H[np.arange(N), j]
-            flip = ((j > 0) != (engaged > 0.5)) & (gain > 1e-9) & ~(self.needs_pm > 0)
+            if flip is None:
+                H, _, gears_c = self.clutch_prices(x, sol["lam_g"])
+                engaged = self.clutch_state(x)
+                gear = self.solution_gears(x)
+                h_now = np.where(engaged > 0.5, H[:, -1], H[:, 0])
+                j = np.argmin(H, axis=1)
+                gain = h_now - H[np.arange(N), j]
+                flip = ((j > 0) != (engaged > 0.5)) & (gain > 1e-9) & ~(self.needs_pm > 0)
             idx = np.array([k for k in np.nonzero(flip)[0] if k not in barred], dtype=int)
             if len(idx) == 0:
                 break
@@ -630,6 +634,7 @@ class BenchmarkNLP:
                 if float(sol_c["f"]) < float(sol["f"]) - 1e-6:
                     best = (np.asarray(sol_c["x"]).ravel(), sol_c, stats_c)
                     accepted += 1
+                    flip = None
                     continue
             if len(top) == 1:
                 barred.add(int(top[0]))
