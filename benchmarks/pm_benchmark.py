@@ -3,6 +3,8 @@
     python benchmarks/pm_benchmark.py agreement   # NLP vs finest DP on cycle windows (minutes per window)
     python benchmarks/pm_benchmark.py agreement --full --cycles nycc --fidelity adiabatic   # whole cycles
     python benchmarks/pm_benchmark.py agreement --engine-map convex   # both solvers on the convex engine map
+    python benchmarks/pm_benchmark.py agreement --search-passes 30    # a longer clutch search
+    python benchmarks/pm_benchmark.py short       # DP vs NLP on the tests' 77 s cycle (seconds)
     python benchmarks/pm_benchmark.py dp          # full-cycle DP times and peak memory (one case per process)
 
 Record the printed tables in docs/benchmark.md and docs/benchmarks.md with the date.
@@ -23,7 +25,7 @@ from hhv_nlp.cycles import load_cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.engine import MAP_FITS
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions
+from hhv_nlp.ocp.benchmark import SEARCH_MOVES, BenchmarkNLP, BenchmarkOptions
 from hhv_nlp.ocp.ipopt import SolverFailure
 from hhv_nlp.problem import load_problem
 
@@ -66,6 +68,30 @@ def agreement(fidelities: list[str], cycles: list[str] | None = None, full: bool
                   + (f" {'; '.join(nlp.notes)}" if nlp.notes else ""), flush=True)
 
 
+def short_cycle() -> None:
+    """DP against the NLP on the tests' short cycle (two launches to 12 m/s, 77 s; SOC 0.3 -> 0.3), defaults."""
+    from hhv_nlp.cycles import two_launches_cycle
+    from hhv_nlp.problem import load_vehicle
+
+    c = two_launches_cycle()
+    vehicle = load_vehicle("fmtv")[1]
+    truck = build_truck(vehicle, vehicle["design"])
+    moving = c.v_mean > 1e-3
+    print("| fidelity | DP grid | DP cost [g] | NLP integer [g] | gap [%] | gears equal [%] | "
+          "where the clutch agrees [%] | clutch agrees [%] |")
+    print("|---|---|---|---|---|---|---|---|")
+    for fid, opts in (("adiabatic", DPOptions(soc_points=801)),
+                      ("thermal", DPOptions(soc_points=401, temperature_points=41))):
+        dp = solve_dp(truck, c, fid, 0.3, 0.3, opts)
+        nlp = BenchmarkNLP(truck, c, fid, 0.3, 0.3, BenchmarkOptions()).solve()
+        same = (nlp.engaged > 0.5) == (np.abs(dp.x) > 0)
+        gear_eq = nlp.gear == dp.gear
+        grid = f"{opts.soc_points}" + (f" x {opts.temperature_points}" if fid == "thermal" else "")
+        print(f"| {fid} | {grid} | {dp.total_cost:.2f} | {nlp.total_cost:.2f} | "
+              f"{100 * (nlp.total_cost / dp.total_cost - 1):+.2f} | {100 * np.mean(gear_eq[moving]):.1f} | "
+              f"{100 * np.mean(gear_eq[moving & same]):.1f} | {100 * np.mean(same[moving]):.0f} |", flush=True)
+
+
 def dp_case(fidelity: str, soc_points: int, temperature_points: int) -> None:
     truck = truck_of_benchmark()
     c = load_cycle("fmtv")
@@ -79,7 +105,7 @@ def dp_case(fidelity: str, soc_points: int, temperature_points: int) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("agreement", "dp", "dp-case"))
+    ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case"))
     ap.add_argument("--fidelity", nargs="*", default=["adiabatic", "thermal"])
     ap.add_argument("--case", nargs=3, default=None)
     ap.add_argument("--cycles", nargs="*", default=None, help="only these cycles of the window list")
@@ -88,13 +114,20 @@ def main() -> None:
                     help="IPOPT acceptable stop as in problems/nlp_benchmark.yaml (with 5000 iterations)")
     ap.add_argument("--engine-map", choices=MAP_FITS, default="spline",
                     help="the engine map fit both solvers use (vehicle key engine.map_fit, docs/models.md)")
+    ap.add_argument("--search-passes", type=int, default=BenchmarkOptions.clutch_search_passes,
+                    help="re-solves of the NLP's clutch search (solver.clutch_search_passes)")
+    ap.add_argument("--search-moves", choices=SEARCH_MOVES, default=BenchmarkOptions.clutch_search_moves,
+                    help="how a clutch-search move picks its flips (solver.clutch_search_moves)")
     args = ap.parse_args()
     if args.what == "agreement":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
-        opts = BenchmarkOptions() if args.acceptable_tol is None else BenchmarkOptions(
-            acceptable_tol=args.acceptable_tol, max_iter=5000)
-        print(f"engine map: {args.engine_map}")
+        search = dict(clutch_search_passes=args.search_passes, clutch_search_moves=args.search_moves)
+        opts = BenchmarkOptions(**search) if args.acceptable_tol is None else BenchmarkOptions(
+            acceptable_tol=args.acceptable_tol, max_iter=5000, **search)
+        print(f"engine map: {args.engine_map}; clutch search: {args.search_passes} passes, {args.search_moves} moves")
         agreement(args.fidelity, args.cycles, args.full, opts, args.engine_map)
+    elif args.what == "short":
+        short_cycle()
     elif args.what == "dp":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
         print("| case | solve [s] | peak memory of the process [GiB] | fuel [g] |")

@@ -176,3 +176,11 @@ def load_cycle(spec: str, base_dir: Path | None = None) -> Cycle:
         raise CycleError(f"cycle file {path}: grade must be finite and below 0.5 rad")
     seg = df["segment"].astype(str).to_numpy() if "segment" in df.columns else np.full(len(t), "default")
     return Cycle(name, t - t[0], v, grade, seg)
+
+
+def two_launches_cycle() -> Cycle:
+    """A synthetic 77 s cycle for tests and quick benchmarks: 0 -> 12 m/s at 0.8 m/s^2, 8 s cruise, braking at
+    1 m/s^2 to a stop, twice (one-second intervals, level road)."""
+    v = np.concatenate([[0, 0], np.linspace(0, 12, 16)[1:], np.full(8, 12.0), np.linspace(12, 0, 13)[1:], [0, 0]])
+    v = np.concatenate([v, v])
+    return Cycle("two_launches", np.arange(len(v), dtype=float), v, np.zeros(len(v)), np.full(len(v), "primary"))

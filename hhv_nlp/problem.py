@@ -18,6 +18,7 @@ from hhv_nlp.cycles import BUILTIN_CYCLES, Cycle, CycleError, load_cycle
 from hhv_nlp.data import data_path
 from hhv_nlp.models.accumulator import FIDELITIES
 from hhv_nlp.models.engine import MAP_FITS
+from hhv_nlp.ocp.benchmark import SEARCH_MOVES
 from hhv_nlp.schema import REQUIRED, Field, ProblemError, validate
 
 # Table 1 of the paper: design variables and their bounds.
@@ -318,7 +319,9 @@ BENCHMARK_SPEC = {
     "max_iter": Field("int", 3000, lo=1),
     "tol": Field("number", 1e-6, lo=1e-12, hi=1.0),
     "rounding_passes": Field("int", 4, lo=1, hi=50),
-    "clutch_search_passes": Field("int", 8, lo=0, hi=200),
+    "clutch_search_passes": Field("int", 16, lo=0, hi=200),
+    "clutch_search_moves": Field("str", "trust", choices=SEARCH_MOVES),
+    "clutch_search_trust": Field("number", 0.05, lo=1e-6, hi=1.0),
     "clutch_search_fraction": Field("number", 0.25, lo=1e-6, hi=1.0),
     "acceptable_tol": Field("number", None, lo=1e-12, hi=1e3),
     "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),

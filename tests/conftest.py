@@ -27,13 +27,9 @@ def fmtv_cycle():
 @pytest.fixture(scope="session")
 def launch_cycle():
     """0 -> 12 m/s at 0.8 m/s^2, 8 s cruise, brake at 1 m/s^2, stop; twice (77 one-second intervals)."""
-    import numpy as np
+    from hhv_nlp.cycles import two_launches_cycle
 
-    from hhv_nlp.cycles import Cycle
-
-    v = np.concatenate([[0, 0], np.linspace(0, 12, 16)[1:], np.full(8, 12.0), np.linspace(12, 0, 13)[1:], [0, 0]])
-    v = np.concatenate([v, v])
-    return Cycle("two_launches", np.arange(len(v), dtype=float), v, np.zeros(len(v)), np.full(len(v), "primary"))
+    return two_launches_cycle()
 
 
 @pytest.fixture

@@ -12,7 +12,7 @@ from hhv_nlp.cycles import Cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions, solve_benchmark
+from hhv_nlp.ocp.benchmark import I_XM, I_XP, BenchmarkNLP, BenchmarkOptions, solve_benchmark
 from hhv_nlp.ocp.ipopt import SolverFailure
 from hhv_nlp.ocp.transcription import interval_defect
 
@@ -253,9 +253,18 @@ def test_clutch_search_never_raises_the_cost_and_prices_its_own_solution(truck, 
     off._round = keep
     without = off.solve()
     x, sol, _ = store["best"]
-    H, strokes, _ = off.clutch_prices(x, sol["lam_g"])
+    H, strokes, _, soc_defect = off.clutch_prices(x, sol["lam_g"])
     engaged = off.clutch_state(x) > 0.5
     assert np.allclose(H[engaged, -1], without.fuel_g[engaged], rtol=1e-6, atol=1e-9)
+    # the SOC defect that sizes a flip's trust: zero for the solution's own decision (priced at its net stroke, so
+    # where the solution pumps and motors at once, x+ x- > 0, it is not its own decision: that happens only where
+    # SOC has no value, in the last stop, with the costate ~1e-5), and for the declutched unit (no flow) the node
+    # states' own SOC change
+    _, Z = off._split(x)
+    single = engaged & (np.minimum(Z[I_XP], Z[I_XM]) < 1e-6)
+    assert single.sum() > 10
+    assert np.allclose(soc_defect[single, -1], 0.0, atol=1e-7)
+    assert np.allclose(soc_defect[:, 0], np.diff(without.soc), atol=1e-12)
     assert np.all(strokes[:, 0] == 0) and np.all(np.isinf(H[off.ratio == 0, 1:]))
     with_search = solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3, BenchmarkOptions())
     assert with_search.total_cost <= without.total_cost + 1e-6

@@ -67,3 +67,14 @@ def test_bad_cycle_files(tmp_path, text, msg):
     (tmp_path / "bad.csv").write_text(text)
     with pytest.raises(CycleError, match=msg):
         load_cycle(str(tmp_path / "bad.csv"))
+
+
+def test_two_launches_cycle_is_what_it_says():
+    """The synthetic test cycle: 77 one-second intervals, two launches at 0.8 m/s^2 to 12 m/s, braking at 1 m/s^2,
+    a distance that follows from the trapezoids (2 x (90 + 96 + 72) m)."""
+    from hhv_nlp.cycles import two_launches_cycle
+
+    c = two_launches_cycle()
+    assert c.n_intervals == 77 and c.speed_mps.max() == 12.0
+    assert np.isclose(c.accel.max(), 0.8) and np.isclose(c.accel.min(), -1.0)
+    assert np.isclose(np.sum(c.v_mean * c.dt), 2 * (90.0 + 96.0 + 72.0))

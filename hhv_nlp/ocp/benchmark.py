@@ -39,12 +39,16 @@ Integer decisions, in five steps:
    H_k(u) = fuel_k(u) + lambda_k' defect_k(s_k, s_k+1, u) (lambda_k: multipliers of its defect constraints, the
    costate; -lambda_k is the cost-to-go's slope in g per unit state), evaluated for "declutched" and for engaged
    strokes on a grid of 81 plus its own stroke, each with the best gear at the resulting PM torque. Intervals
-   whose best alternative flips the clutch are sorted by the H they save; the top ``clutch_search_fraction`` of
-   them are flipped (gear set to the alternative's) and the integer problem re-solved. A better solution is
-   kept and re-priced; a worse one halves the fraction, and a single flip that fails is not tried again. The
-   prices are first order (the flips interact through the states, and the cost-to-go is not linear over a full
-   stroke), so every move is checked by a re-solve and the returned cost never rises. The best integer solution
-   is returned.
+   whose best alternative flips the clutch save the difference in H, to first order in the SOC change the flip
+   induces (the change of the interval's SOC defect, |dSOC_k|); the cost-to-go is curved, so a price is only
+   trusted for small changes. A move (``clutch_search_moves: trust``, the default) therefore takes the flips in
+   order of saving per unit |dSOC_k| while their summed |dSOC_k| stays within a trust radius
+   (``clutch_search_trust``; at least one flip); with ``gain`` it takes the top ``clutch_search_fraction`` of the
+   flips by saving alone (the first version of the search, which tends to try the large, badly priced flips
+   first). Each flipped interval's gear is set to the alternative's and the integer problem re-solved. A better
+   solution is kept and re-priced; a worse one halves the radius (or the fraction), and a single flip that fails
+   is not tried again. Every move is checked by a re-solve, so the returned cost never rises. The best integer
+   solution is returned.
 
 Dynamics through :func:`hhv_nlp.ocp.transcription.interval_defect` (control held over the interval):
 trapezoidal, which is the DP's step rule (flows at both nodes, PM torque at the mean pressure difference), or
@@ -72,6 +76,7 @@ from hhv_nlp.simulate import best_gear, engine_points_all_gears, gear_feasibilit
 KNM = 1e3  # torque scale of the decision variables [N m]
 FEASIBLE_AT_LIMIT = 1e-6  # constraint violation up to which a continuation step's last iterate is used
 I_XP, I_XM, I_E, I_TPM, I_B = range(5)
+SEARCH_MOVES = ("trust", "gain")  # how a clutch-search move picks its flips
 P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE = range(8)
 
 
@@ -93,8 +98,10 @@ class BenchmarkOptions:
     # violation <= 1e-6 and relative objective change <= acceptable_obj_change_tol
     acceptable_tol: float | None = None
     acceptable_obj_change_tol: float = 1e-7
-    clutch_search_passes: int = 8  # re-solves of the costate-priced clutch search (step 5); 0: off
-    clutch_search_fraction: float = 0.25  # share of the priced flips tried in the first move
+    clutch_search_passes: int = 16  # re-solves of the costate-priced clutch search (step 5); 0: off
+    clutch_search_moves: str = "trust"  # trust | gain (how a search move picks its flips, module docstring)
+    clutch_search_trust: float = 0.05  # trust: summed |SOC change| of the flips in the first move (halved on failure)
+    clutch_search_fraction: float = 0.25  # gain: share of the priced flips in the first move (halved on failure)
 
 
 @dataclass
@@ -124,6 +131,9 @@ class BenchmarkNLP:
     def __init__(self, truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
                  soc_final: float | None = None, options: BenchmarkOptions = BenchmarkOptions(),
                  gas_temperature_initial_k: float | None = None):
+        if options.clutch_search_moves not in SEARCH_MOVES:
+            raise ValueError(f"unknown clutch_search_moves {options.clutch_search_moves!r}; expected one of "
+                             f"{SEARCH_MOVES}")
         if options.transcription not in METHODS:
             raise ValueError(f"unknown transcription {options.transcription!r}; expected one of {METHODS}")
         if fidelity not in acc.FIDELITIES:
@@ -561,9 +571,11 @@ class BenchmarkNLP:
         """Costate prices of every interval's alternatives at solution ``x`` with constraint multipliers ``lam_g``
         (module docstring, step 5).
 
-        Returns (H (N, n_c) [g], strokes (N, n_c), gears (N, n_c)): column 0 is the declutched unit, columns 1 ..
-        n_c - 2 engaged strokes on a uniform grid over [-1, 1], the last column the interval's own stroke engaged;
-        inf where an alternative is impossible (no gear delivers the engine's share, or the box is not connected).
+        Returns (H (N, n_c) [g], strokes (N, n_c), gears (N, n_c), soc_defect (N, n_c)): column 0 is the declutched
+        unit, columns 1 .. n_c - 2 engaged strokes on a uniform grid over [-1, 1], the last column the interval's own
+        stroke engaged; H is inf where an alternative is impossible (no gear delivers the engine's share, or the box
+        is not connected). ``soc_defect`` is the SOC defect with the nodes held: the difference between two columns
+        is the change of the interval's SOC increment that choosing one instead of the other induces.
         """
         N, nx = self.cycle.n_intervals, self.nx
         S, Z = self._split(x)
@@ -592,13 +604,15 @@ class BenchmarkNLP:
         H = fuel + np.sum(np.repeat(lam, n_c, axis=1) * np.asarray(defect), axis=0)
         H = np.where(active | (np.arange(N * n_c) % n_c == 0), H, np.inf)
         gear = np.where(moving, gear, 0)
-        return H.reshape(N, n_c), strokes, gear.reshape(N, n_c)
+        soc_defect = np.asarray(defect)[0].reshape(N, n_c)
+        return H.reshape(N, n_c), strokes, gear.reshape(N, n_c), soc_defect
 
     def _clutch_search(self, best, quiet: bool):
         """Step 5 of the module docstring from the best integer solution ``best`` = (x, sol, stats).
         Returns (best, iterations, seconds)."""
         N = self.cycle.n_intervals
-        fraction = self.options.clutch_search_fraction
+        by_trust = self.options.clutch_search_moves == "trust"
+        trust, fraction = self.options.clutch_search_trust, self.options.clutch_search_fraction
         barred: set[int] = set()  # single flips that did not pay
         failures: list[str] = []
         iterations, t_solve, accepted = 0, 0.0, 0
@@ -606,22 +620,29 @@ class BenchmarkNLP:
         for n in range(1, self.options.clutch_search_passes + 1):
             x, sol, _ = best
             if flip is None:
-                H, _, gears_c = self.clutch_prices(x, sol["lam_g"])
+                H, _, gears_c, D = self.clutch_prices(x, sol["lam_g"])
                 engaged = self.clutch_state(x)
                 gear = self.solution_gears(x)
-                h_now = np.where(engaged > 0.5, H[:, -1], H[:, 0])
+                now = np.where(engaged > 0.5, H.shape[1] - 1, 0)  # column of the current decision
+                h_now = H[np.arange(N), now]
                 j = np.argmin(H, axis=1)
                 gain = h_now - H[np.arange(N), j]
+                dsoc = np.abs(D[np.arange(N), j] - D[np.arange(N), now])
                 flip = ((j > 0) != (engaged > 0.5)) & (gain > 1e-9) & ~(self.needs_pm > 0)
             idx = np.array([k for k in np.nonzero(flip)[0] if k not in barred], dtype=int)
             if len(idx) == 0:
                 break
-            top = idx[np.argsort(-gain[idx])[: max(1, int(round(fraction * len(idx))))]]
+            if by_trust:  # saving per unit SOC change first, within the trust radius (the first flip always)
+                idx = idx[np.argsort(-gain[idx] / np.maximum(dsoc[idx], 1e-9))]
+                top = idx[: max(1, int(np.searchsorted(np.cumsum(dsoc[idx]), trust, side="right")))]
+            else:  # the largest savings first
+                top = idx[np.argsort(-gain[idx])[: max(1, int(round(fraction * len(idx))))]]
             new_engaged, new_gear = engaged.copy(), gear.copy()
             new_engaged[top] = 1.0 - engaged[top]
             new_gear[top] = gears_c[top, j[top]]
             lbx, ubx = self.bounds(new_gear, new_engaged)
-            what = f"clutch search {n}: {len(top)} of {len(idx)} priced flips (saving {gain[top].sum():.2f} g)"
+            what = (f"clutch search {n}: {len(top)} of {len(idx)} priced flips (saving {gain[top].sum():.2f} g, "
+                    f"SOC change {dsoc[top].sum():.3f})")
             try:
                 cand = self._run(self._integer_guess(x, new_gear, new_engaged), lbx, ubx, what, quiet)
             except SolverFailure as err:
@@ -638,7 +659,7 @@ class BenchmarkNLP:
                     continue
             if len(top) == 1:
                 barred.add(int(top[0]))
-            fraction /= 2.0
+            trust, fraction = trust / 2.0, fraction / 2.0
         if failures:
             self._note(f"clutch search: {len(failures)} re-solve(s) failed (IPOPT {', '.join(sorted(set(failures)))}); "
                        "those moves were rejected", quiet)
