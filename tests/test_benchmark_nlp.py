@@ -266,5 +266,9 @@ def test_clutch_search_never_raises_the_cost_and_prices_its_own_solution(truck, 
     assert np.allclose(soc_defect[single, -1], 0.0, atol=1e-7)
     assert np.allclose(soc_defect[:, 0], np.diff(without.soc), atol=1e-12)
     assert np.all(strokes[:, 0] == 0) and np.all(np.isinf(H[off.ratio == 0, 1:]))
-    with_search = solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3, BenchmarkOptions())
-    assert with_search.total_cost <= without.total_cost + 1e-6
+    for moves in ("trust", "gain"):
+        with_search = solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3,
+                                      BenchmarkOptions(clutch_search_moves=moves))
+        assert with_search.total_cost <= without.total_cost + 1e-6
+        if moves == "trust":  # on this cycle they save about 1.2 g (187.5 -> 186.4 g, docs/benchmark.md)
+            assert with_search.total_cost < without.total_cost - 0.5

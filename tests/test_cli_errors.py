@@ -33,6 +33,8 @@ CASES = {
                         ["engine.map_fit", "spline, convex", "did you mean 'convex'"]),
     "clutch_search_negative": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  clutch_search_passes: -1\n",
                                ["solver.clutch_search_passes"]),
+    "clutch_search_moves_unknown": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
+                                    "  clutch_search_moves: greedy\n", ["solver.clutch_search_moves", "trust, gain"]),
     "number_as_text": (GOOD + "vehicle_overrides:\n  vehicle.accessory_power_w: 4e3\n", ["write 1.0e+6"]),
     "bad_fidelity": (GOOD + "model:\n  accumulator: polytropic\n", ["model.accumulator", "isothermal"]),
     "model_not_mapping": (GOOD + "model: thermal\n", ["key 'model'", "expected a mapping"]),
