@@ -272,3 +272,13 @@ def test_clutch_search_never_raises_the_cost_and_prices_its_own_solution(truck, 
         assert with_search.total_cost <= without.total_cost + 1e-6
         if moves == "trust":  # on this cycle they save about 1.2 g (187.5 -> 186.4 g, docs/benchmark.md)
             assert with_search.total_cost < without.total_cost - 0.5
+
+
+def test_failed_solves_are_noted_and_timed(truck, launch_cycle):
+    """A continuation step cut off at 2 iterations fails: the run goes on, notes it, and counts its time."""
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
+                       BenchmarkOptions(continuation_max_iter=2, clutch_search_passes=0))
+    sol = nlp.solve()
+    assert any("clutch continuation stopped" in n for n in sol.notes)
+    assert nlp.failed_seconds > 0.0
+    assert sol.solve_seconds >= nlp.failed_seconds

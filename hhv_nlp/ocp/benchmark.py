@@ -120,7 +120,7 @@ class BenchmarkSolution:
     rounding_passes: int
     iterations: int
     build_seconds: float
-    solve_seconds: float
+    solve_seconds: float  # every IPOPT solve of the heuristic, the failed ones included
     status: str
     notes: tuple[str, ...] = ()
 
@@ -146,6 +146,7 @@ class BenchmarkNLP:
         self.theta_initial = 1.0 if gas_temperature_initial_k is None else gas_temperature_initial_k / T_amb
         self.G = truck.driveline.n_gears
         self.notes: list[str] = []  # steps of the heuristic that did not succeed (reported in the results)
+        self.failed_seconds = 0.0  # time of the solves that failed (the heuristic goes on without them)
         self.nz = 5 + 2 * self.G
         self.nx = 2 if fidelity == "thermal" else 1
         self._parameters()
@@ -429,6 +430,7 @@ class BenchmarkNLP:
         if status not in SUCCESS:
             viol = self._violation(sol, lbx, ubx)
             if not (feasible_at_limit and status == "Maximum_Iterations_Exceeded" and viol <= FEASIBLE_AT_LIMIT):
+                self.failed_seconds += time.perf_counter() - t0  # counted in the solve time all the same
                 raise SolverFailure(f"benchmark NLP ({what})", status, stats.get("iter_count"))
             self._note(f"{what}: IPOPT {status}; its last iterate (constraint violation {viol:.1e}) was used", quiet)
         if not quiet:
@@ -460,6 +462,7 @@ class BenchmarkNLP:
         Raises SolverFailure with IPOPT's status when the relaxed solve or the first integer solve fails (no
         number is returned then); a failed continuation step or later pass is recorded in ``notes`` instead."""
         self.notes = []
+        self.failed_seconds = 0.0  # time of the solves that failed (the heuristic goes on without them)
         lbx, ubx = self.bounds()
         if x0 is None:
             x0 = self.rules_guess() if self.options.warm_start == "rules" else self.initial_guess()
@@ -499,7 +502,8 @@ class BenchmarkNLP:
                 iterations += n_iter
             x, sol, stats = best
             status = stats.get("return_status", "unknown")
-        return self._solution(x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve, status)
+        return self._solution(x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve + self.failed_seconds,
+                              status)
 
     def _round(self, x: np.ndarray, threshold: float, quiet: bool):
         """Integer solution from a (continuation) solution ``x``: the clutch engaged where |x| > ``threshold`` (and
