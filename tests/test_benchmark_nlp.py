@@ -41,11 +41,11 @@ def test_relaxed_bound_is_below_the_integer_result(solved):
 
 
 def test_nlp_and_dp_agree_on_a_short_cycle(solved):
-    """Same model and step rule. Measured: NLP 0.76 % above the 801-point DP (0.82 % without the clutch search),
-    the clutch in the same state in 74 % of the moving intervals and, where it is, the same gear in all of them
-    (94.3 % of all moving intervals; docs/benchmark.md). The gap is the clutch pattern: both assist two of the
-    three seconds before 11 m/s in the second launch, but not the same two, and the gear follows the engine's
-    share; the NLP's pattern is a local optimum (see there)."""
+    """Same model and step rule. Measured (2026-12-15, trust-radius clutch search): NLP 0.19 % above the
+    801-point DP (0.82 % before any search), the clutch in the same state in 81 % of the moving intervals and,
+    where it is, the same gear in all of them (95.7 % of all moving intervals; `python benchmarks/pm_benchmark.py
+    short`, docs/benchmark.md). The gap is the clutch pattern: in the second launch both assist in some of the
+    seconds before 11 m/s, not the same ones, and the gear follows the engine's share."""
     c, nlp, dp = solved
     gap = nlp.total_cost / dp.total_cost - 1.0
     assert -0.002 <= gap <= 0.01

@@ -462,7 +462,7 @@ class BenchmarkNLP:
         Raises SolverFailure with IPOPT's status when the relaxed solve or the first integer solve fails (no
         number is returned then); a failed continuation step or later pass is recorded in ``notes`` instead."""
         self.notes = []
-        self.failed_seconds = 0.0  # time of the solves that failed (the heuristic goes on without them)
+        self.failed_seconds = 0.0
         lbx, ubx = self.bounds()
         if x0 is None:
             x0 = self.rules_guess() if self.options.warm_start == "rules" else self.initial_guess()
