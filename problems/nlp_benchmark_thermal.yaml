@@ -1,8 +1,7 @@
 # The benchmark NLP with the thermal accumulator (gas temperature a second state, wall heat transfer): the
 # fidelity variant of problems/nlp_benchmark.yaml; problems/dp_benchmark_thermal.yaml poses it to the DP.
-# On the full 2140 s cycle it takes tens of minutes (2026-12-15: about 41 min for the adiabatic variant, with
-# the acceptable stop below; docs/benchmark.md, "What is not done"); the 300 s part (nlp_benchmark_part.yaml)
-# solves in under 2 min.
+# On the full 2140 s cycle it takes about an hour on 2 cores (docs/benchmarks.md); the 300 s part
+# (nlp_benchmark_part.yaml) about 5 min.
 name: nlp_benchmark_thermal
 task: benchmark
 powertrain: hybrid
@@ -28,3 +27,8 @@ solver:
   acceptable_tol: 1.0e-2
   acceptable_obj_change_tol: 1.0e-7
   max_iter: 5000
+  # the clutch continuation stops where it still converges: eps = 0.1 ended at its iteration limit in
+  # every full-cycle run (2026-12-15), so the rounding came from the step before anyway; the time goes
+  # into a longer costate-priced clutch search instead (docs/benchmark.md)
+  clutch_smoothing: [0.3]
+  clutch_search_passes: 40

@@ -12,7 +12,7 @@ from hhv_nlp.cycles import Cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.benchmark import I_XM, I_XP, BenchmarkNLP, BenchmarkOptions, solve_benchmark
+from hhv_nlp.ocp.benchmark import I_XM, I_XP, BenchmarkNLP, BenchmarkOptions, solve_benchmark, trust_move
 from hhv_nlp.ocp.ipopt import SolverFailure
 from hhv_nlp.ocp.transcription import interval_defect
 
@@ -272,6 +272,16 @@ def test_clutch_search_never_raises_the_cost_and_prices_its_own_solution(truck, 
         assert with_search.total_cost <= without.total_cost + 1e-6
         if moves == "trust":  # on this cycle they save about 1.2 g (187.5 -> 186.4 g, docs/benchmark.md)
             assert with_search.total_cost < without.total_cost - 0.5
+
+
+def test_trust_move_fills_the_radius_passing_over_large_flips():
+    """By hand: in order of preference, a flip that does not fit what is left of the radius is passed over, the
+    ones after it still taken; nothing fits: the first flip alone."""
+    assert trust_move(np.array([0.02, 0.06, 0.01, 0.03, 0.005]), 0.05).tolist() == [0, 2, 4]
+    assert trust_move(np.array([0.02, 0.03, 0.01]), 0.05).tolist() == [0, 1]
+    assert trust_move(np.array([0.2, 0.1]), 0.05).tolist() == [0]
+    taken = trust_move(np.full(40, 0.004), 0.05)
+    assert len(taken) == 12 and np.sum(np.full(40, 0.004)[taken]) <= 0.05
 
 
 def test_failed_solves_are_noted_and_timed(truck, launch_cycle):

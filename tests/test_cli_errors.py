@@ -35,6 +35,11 @@ CASES = {
                                ["solver.clutch_search_passes"]),
     "clutch_search_moves_unknown": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
                                     "  clutch_search_moves: greedy\n", ["solver.clutch_search_moves", "trust, gain"]),
+    "clutch_smoothing_increasing": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
+                                    "  clutch_smoothing: [0.1, 0.3]\n",
+                                    ["solver.clutch_smoothing", "strictly decreasing"]),
+    "clutch_smoothing_zero": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  clutch_smoothing: [0.3, 0]\n",
+                              ["solver.clutch_smoothing[1]"]),
     "number_as_text": (GOOD + "vehicle_overrides:\n  vehicle.accessory_power_w: 4e3\n", ["write 1.0e+6"]),
     "bad_fidelity": (GOOD + "model:\n  accumulator: polytropic\n", ["model.accumulator", "isothermal"]),
     "model_not_mapping": (GOOD + "model: thermal\n", ["key 'model'", "expected a mapping"]),

@@ -41,14 +41,17 @@ Integer decisions, in five steps:
    strokes on a grid of 81 plus its own stroke, each with the best gear at the resulting PM torque. Intervals
    whose best alternative flips the clutch save the difference in H, to first order in the SOC change the flip
    induces (the change of the interval's SOC defect, |dSOC_k|); the cost-to-go is curved, so a price is only
-   trusted for small changes. A move (``clutch_search_moves: trust``, the default) therefore takes the flips in
-   order of saving per unit |dSOC_k| while their summed |dSOC_k| stays within a trust radius
-   (``clutch_search_trust``; at least one flip); with ``gain`` it takes the top ``clutch_search_fraction`` of the
-   flips by saving alone (the first version of the search, which tends to try the large, badly priced flips
-   first). Each flipped interval's gear is set to the alternative's and the integer problem re-solved. A better
-   solution is kept and re-priced; a worse one halves the radius (or the fraction), and a single flip that fails
-   is not tried again. Every move is checked by a re-solve, so the returned cost never rises. The best integer
-   solution is returned.
+   trusted for small changes. A move (``clutch_search_moves: trust``, the default) therefore goes through the
+   flips in order of saving per unit |dSOC_k| and takes each one that still fits in a trust radius on their
+   summed |dSOC_k| (``clutch_search_trust``; a flip too large for what is left is passed over; if none fits, the
+   first alone: :func:`trust_move`); with ``gain`` it takes the top ``clutch_search_fraction`` of the flips by
+   saving alone (the first version of the search, which tends to try the large, badly priced flips first). Each
+   flipped interval's gear is set to the alternative's and the integer problem re-solved. A better solution is
+   kept and re-priced, and when it saved at least half its price the radius doubles (up to TRUST_GROWTH times
+   the first); a worse one halves the radius (or the fraction), and a single flip that fails is not tried again
+   (and leaves the radius as it was).
+   Every move is checked by a re-solve, so the returned cost never rises. The best integer solution is
+   returned.
 
 Dynamics through :func:`hhv_nlp.ocp.transcription.interval_defect` (control held over the interval):
 trapezoidal, which is the DP's step rule (flows at both nodes, PM torque at the mean pressure difference), or
@@ -77,6 +80,7 @@ KNM = 1e3  # torque scale of the decision variables [N m]
 FEASIBLE_AT_LIMIT = 1e-6  # constraint violation up to which a continuation step's last iterate is used
 I_XP, I_XM, I_E, I_TPM, I_B = range(5)
 SEARCH_MOVES = ("trust", "gain")  # how a clutch-search move picks its flips
+TRUST_GROWTH = 4.0  # the clutch search's trust radius grows up to this multiple of clutch_search_trust
 P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE = range(8)
 
 
@@ -123,6 +127,30 @@ class BenchmarkSolution:
     solve_seconds: float  # every IPOPT solve of the heuristic, the failed ones included
     status: str
     notes: tuple[str, ...] = ()
+
+
+def trust_move(dsoc: np.ndarray, radius: float) -> np.ndarray:
+    """Positions of the flips one trust move takes, from flips already in order of preference.
+
+    Parameters
+    ----------
+    dsoc : (n,) array
+        |SOC change| each flip induces [-], in order of preference (saving per unit SOC change, best first).
+    radius : float
+        Trust radius: the largest summed |SOC change| of a move [-].
+
+    Returns
+    -------
+    Positions (into ``dsoc``) of the flips taken: each flip in turn that still fits in what is left of the radius
+    (a flip that does not fit is passed over, not an end: a large flip early in the order must not hold back
+    the small ones after it), or the first flip alone when none fits.
+    """
+    taken, left = [], radius
+    for i, d in enumerate(dsoc):
+        if d <= left:
+            taken.append(i)
+            left -= d
+    return np.asarray(taken if taken else [0], dtype=int)
 
 
 class BenchmarkNLP:
@@ -374,10 +402,16 @@ class BenchmarkNLP:
         gas temperature), strokes, clutch and gears. Only a starting point: the NLP optimises from it."""
         from hhv_nlp.simulate import simulate_hybrid
 
+        T_amb = self.truck.thermal.ambient_temperature_k
+        return self.timeseries_guess(simulate_hybrid(self.truck, self.cycle, self.fidelity, self.soc_initial,
+                                                     T_initial_k=self.theta_initial * T_amb).timeseries)
+
+    def timeseries_guess(self, ts) -> np.ndarray:
+        """Initial guess from a hybrid result's time series on this cycle (the results schema, one row per
+        interval): its SOC (and gas temperature), strokes, clutch (engaged where the stroke is not zero) and
+        gears."""
         truck, G = self.truck, self.G
         T_amb = truck.thermal.ambient_temperature_k
-        ts = simulate_hybrid(truck, self.cycle, self.fidelity, self.soc_initial,
-                             T_initial_k=self.theta_initial * T_amb).timeseries
         S, Z = self._split(self.initial_guess())
         S[0, :-1] = ts["soc"].to_numpy()
         S[0, -1] = S[0, -2]
@@ -636,9 +670,9 @@ class BenchmarkNLP:
             idx = np.array([k for k in np.nonzero(flip)[0] if k not in barred], dtype=int)
             if len(idx) == 0:
                 break
-            if by_trust:  # saving per unit SOC change first, within the trust radius (the first flip always)
+            if by_trust:  # saving per unit SOC change first, filling the trust radius
                 idx = idx[np.argsort(-gain[idx] / np.maximum(dsoc[idx], 1e-9))]
-                top = idx[: max(1, int(np.searchsorted(np.cumsum(dsoc[idx]), trust, side="right")))]
+                top = idx[trust_move(dsoc[idx], trust)]
             else:  # the largest savings first
                 top = idx[np.argsort(-gain[idx])[: max(1, int(round(fraction * len(idx))))]]
             new_engaged, new_gear = engaged.copy(), gear.copy()
@@ -657,13 +691,18 @@ class BenchmarkNLP:
                 t_solve += t
                 iterations += int(stats_c.get("iter_count", 0))
                 if float(sol_c["f"]) < float(sol["f"]) - 1e-6:
+                    if float(sol["f"]) - float(sol_c["f"]) >= 0.5 * gain[top].sum():
+                        # the prices held: a larger radius next (a trust region's rule), up to TRUST_GROWTH times
+                        # the first one
+                        trust = min(2.0 * trust, TRUST_GROWTH * self.options.clutch_search_trust)
                     best = (np.asarray(sol_c["x"]).ravel(), sol_c, stats_c)
                     accepted += 1
                     flip = None
                     continue
             if len(top) == 1:
                 barred.add(int(top[0]))
-            trust, fraction = trust / 2.0, fraction / 2.0
+            if len(top) > 1 or not by_trust:  # a single flip that fails says nothing of the others' prices
+                trust, fraction = trust / 2.0, fraction / 2.0
         if failures:
             self._note(f"clutch search: {len(failures)} re-solve(s) failed (IPOPT {', '.join(sorted(set(failures)))}); "
                        "those moves were rejected", quiet)
