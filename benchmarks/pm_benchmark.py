@@ -6,6 +6,8 @@
     python benchmarks/pm_benchmark.py agreement --search-passes 30    # a longer clutch search
     python benchmarks/pm_benchmark.py short       # DP vs NLP on the tests' 77 s cycle (seconds)
     python benchmarks/pm_benchmark.py dp          # full-cycle DP times and peak memory (one case per process)
+    python benchmarks/pm_benchmark.py integers --problem problems/nlp_benchmark.yaml --result results/dp_benchmark
+                                                  # the NLP with another result's gears and clutch fixed
 
 Record the printed tables in docs/benchmark.md and docs/benchmarks.md with the date.
 """
@@ -25,7 +27,7 @@ from hhv_nlp.cycles import load_cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.engine import MAP_FITS
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.benchmark import SEARCH_MOVES, BenchmarkNLP, BenchmarkOptions
+from hhv_nlp.ocp.benchmark import SEARCH_MOVES, BenchmarkNLP, BenchmarkOptions, read_warm_start
 from hhv_nlp.ocp.ipopt import SolverFailure
 from hhv_nlp.problem import load_problem
 
@@ -103,9 +105,29 @@ def dp_case(fidelity: str, soc_points: int, temperature_points: int) -> None:
           f"{sol.fuel_g.sum():.2f} |", flush=True)
 
 
+def fixed_integers(problem: str, result: str) -> None:
+    """The problem's NLP with the gears and clutch of a results folder fixed (e.g. the DP's): is the pattern the
+    NLP's search did not find cheaper in the NLP's own model? A diagnostic of the search, not of the model."""
+    import json
+    from pathlib import Path
+
+    p = load_problem(problem)
+    truck = build_truck(p.vehicle, p.design)
+    soc_f = p.soc_final if p.soc_final is not None else p.soc_initial
+    nlp = BenchmarkNLP(truck, p.cycle, p.accumulator_fidelity, p.soc_initial, soc_f, BenchmarkOptions(**p.solver))
+    ts = read_warm_start(result, p.cycle.n_intervals, p.accumulator_fidelity == "thermal")
+    sol = nlp.solve_with_integers(ts, quiet=True)
+    stored = json.loads((Path(result) / "summary.json").read_text())
+    own = stored["fuel_kg"] * 1e3 + stored.get("terminal_cost_g", 0.0)  # fuel + terminal penalty, as the NLP's
+    print(f"| {problem} | {result} | {own:.2f} | {sol.total_cost:.2f} | {sol.fuel_g.sum():.2f} | "
+          f"{sol.iterations} | {sol.solve_seconds:.1f} | {sol.status} |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case"))
+    ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case", "integers"))
+    ap.add_argument("--problem", default="problems/nlp_benchmark.yaml", help="integers: the NLP's problem file")
+    ap.add_argument("--result", default="results/dp_benchmark", help="integers: the folder whose integers are fixed")
     ap.add_argument("--fidelity", nargs="*", default=["adiabatic", "thermal"])
     ap.add_argument("--case", nargs=3, default=None)
     ap.add_argument("--cycles", nargs="*", default=None, help="only these cycles of the window list")
@@ -134,6 +156,11 @@ def main() -> None:
         print("|---|---|---|---|")
         for case in (("adiabatic", 201, 21), ("thermal", 101, 21)):
             subprocess.run([sys.executable, __file__, "dp-case", "--case", *map(str, case)], check=True)
+    elif args.what == "integers":
+        print("| problem | integers of | their cost [g] | NLP with them fixed [g] | fuel [g] | iterations | solve [s] "
+              "| IPOPT |")
+        print("|---|---|---|---|---|---|---|---|")
+        fixed_integers(args.problem, args.result)
     else:
         fid, ns, nt = args.case
         dp_case(fid, int(ns), int(nt))

@@ -18,7 +18,7 @@ from hhv_nlp.cycles import BUILTIN_CYCLES, Cycle, CycleError, load_cycle
 from hhv_nlp.data import data_path
 from hhv_nlp.models.accumulator import FIDELITIES
 from hhv_nlp.models.engine import MAP_FITS
-from hhv_nlp.ocp.benchmark import SEARCH_MOVES
+from hhv_nlp.ocp.benchmark import SEARCH_MOVES, read_warm_start
 from hhv_nlp.schema import REQUIRED, Field, ProblemError, validate
 
 # Table 1 of the paper: design variables and their bounds.
@@ -277,12 +277,27 @@ def load_problem(path: str | Path) -> Problem:
         raise ProblemError(f"{src}: key 'controller': a hybrid simulation needs a power-management controller "
                            "(baseline_rules)")
     solver = _solver_options(p, design, src)
+    if p["task"] == "benchmark" and solver["warm_start"] not in ("none", "rules"):
+        solver["warm_start"] = _warm_start_folder(solver["warm_start"], base, cycle, p["model"]["accumulator"], src)
     return Problem(name=p["name"], task=p["task"], source=path, vehicle_name=vpath, vehicle=vehicle,
                    powertrain=p["powertrain"], design=design, cycle_spec=p["cycle"], cycle=cycle,
                    accumulator_fidelity=p["model"]["accumulator"], controller=controller, solver=solver,
                    soc_initial=p["soc"]["initial"], soc_final=p["soc"]["final"],
                    output=out, description=p["description"], file_hash=hashlib.sha256(text.encode()).hexdigest(),
                    raw=data)
+
+
+def _warm_start_folder(spec: str, base: Path, cycle: Cycle, fidelity: str, src: str) -> str:
+    """``solver.warm_start`` naming a results folder (relative to the problem file): checked now, so that a bad
+    folder stops the run before anything is solved or written."""
+    folder = Path(spec)
+    folder = folder if folder.is_absolute() else base / folder
+    try:
+        read_warm_start(folder, cycle.n_intervals, fidelity == "thermal")
+    except ValueError as exc:
+        raise ProblemError(f"{src}: key 'solver.warm_start': expected none, rules or a results folder of a hybrid "
+                           f"run on this cycle; {exc}") from None
+    return str(folder)
 
 
 ACCELERATION_SPEC = {
@@ -327,7 +342,7 @@ BENCHMARK_SPEC = {
     "acceptable_tol": Field("number", None, lo=1e-12, hi=1e3),
     "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
     "relaxed_only": Field("bool", False),
-    "warm_start": Field("str", "none", choices=("none", "rules")),
+    "warm_start": Field("str", "none"),  # none | rules | a results folder (checked in load_problem)
 }
 GRADEABILITY_SPEC = {
     "grades_percent": Field("numbers", [2.0, 3.0], lo=0.0, hi=40.0, min_length=1),

@@ -9,10 +9,18 @@ from scipy.integrate import solve_ivp
 
 from hhv_nlp.cli import main
 from hhv_nlp.cycles import Cycle
-from hhv_nlp.dp import DPOptions, solve_dp
+from hhv_nlp.dp import DPOptions, dp_results, solve_dp
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.benchmark import I_XM, I_XP, BenchmarkNLP, BenchmarkOptions, solve_benchmark, trust_move
+from hhv_nlp.ocp.benchmark import (
+    I_XM,
+    I_XP,
+    BenchmarkNLP,
+    BenchmarkOptions,
+    read_warm_start,
+    solve_benchmark,
+    trust_move,
+)
 from hhv_nlp.ocp.ipopt import SolverFailure
 from hhv_nlp.ocp.transcription import interval_defect
 
@@ -111,6 +119,44 @@ def test_warm_start_from_the_rules_is_only_a_starting_point(truck, launch_cycle)
     sol = nlp.solve()
     assert sol.relaxed_cost <= sol.total_cost + 1e-9
     assert np.isfinite(sol.total_cost) and sol.soc[-1] == pytest.approx(0.3, abs=2e-3)
+
+
+def test_warm_start_from_a_dp_result_folder(truck, solved, tmp_path):
+    """``warm_start`` naming a results folder: the DP's time series is the first guess (its SOC, strokes and
+    gears), and the NLP optimises from there to a result as good as its own (it is only a start)."""
+    c, own, dp = solved
+    res = dp_results(truck, c, dp, "adiabatic", "dp", DPOptions(soc_points=801), 0.3)
+    res.timeseries.to_csv(tmp_path / "timeseries.csv", index=False)
+    nlp = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions(warm_start=str(tmp_path)))
+    S, Z = nlp._split(nlp.warm_start_guess())
+    assert np.allclose(S[0, :-1], dp.soc[:-1], atol=1e-6)
+    assert np.allclose(Z[I_XP] - Z[I_XM], np.where(nlp.ratio > 0, dp.x, 0.0), atol=1e-6)
+    assert np.array_equal(nlp.solution_gears(nlp.warm_start_guess()), dp.gear)
+    sol = nlp.solve()
+    assert sol.relaxed_cost <= sol.total_cost + 1e-9
+    assert abs(sol.total_cost / dp.total_cost - 1.0) <= 0.01
+    # the DP's integer decisions fixed: the NLP's model finds that pattern's strokes at the DP's cost or below
+    # (the DP's own strokes are feasible for it, to its fuel-table interpolation, 0.2 % at most)
+    fixed = nlp.solve_with_integers(res.timeseries)
+    assert np.array_equal(fixed.gear, dp.gear) and np.array_equal(fixed.engaged > 0.5, (dp.x != 0) & (nlp.ratio > 0))
+    assert fixed.total_cost <= dp.total_cost * (1 + 2e-3)
+    # what a folder must hold: the cycle's intervals, the columns the guess reads, a time series at all
+    with pytest.raises(ValueError, match=f"{c.n_intervals} intervals, the problem's cycle has {c.n_intervals + 1}"):
+        read_warm_start(tmp_path, c.n_intervals + 1, False)
+    with pytest.raises(ValueError, match="no column 'gas_temperature_k'"):
+        read_warm_start(_without(tmp_path, "gas_temperature_k"), c.n_intervals, True)
+    with pytest.raises(ValueError, match="no results time series"):
+        read_warm_start(tmp_path / "none", c.n_intervals, False)
+
+
+def _without(folder, column):
+    """A copy of a results folder's time series without ``column`` (in a subfolder)."""
+    import pandas as pd
+
+    sub = folder / f"without_{column}"
+    sub.mkdir()
+    pd.read_csv(folder / "timeseries.csv").drop(columns=[column]).to_csv(sub / "timeseries.csv", index=False)
+    return sub
 
 
 def test_unreachable_final_soc_is_reported_with_ipopt_status(truck):

@@ -40,6 +40,8 @@ CASES = {
                                     ["solver.clutch_smoothing", "strictly decreasing"]),
     "clutch_smoothing_zero": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  clutch_smoothing: [0.3, 0]\n",
                               ["solver.clutch_smoothing[1]"]),
+    "warm_start_missing": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  warm_start: nowhere\n",
+                           ["solver.warm_start", "none, rules or a results folder", "timeseries.csv"]),
     "number_as_text": (GOOD + "vehicle_overrides:\n  vehicle.accessory_power_w: 4e3\n", ["write 1.0e+6"]),
     "bad_fidelity": (GOOD + "model:\n  accumulator: polytropic\n", ["model.accumulator", "isothermal"]),
     "model_not_mapping": (GOOD + "model: thermal\n", ["key 'model'", "expected a mapping"]),

@@ -62,9 +62,11 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
+import pandas as pd
 
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.models import accumulator as acc
@@ -95,7 +97,9 @@ class BenchmarkOptions:
     max_iter: int = 3000
     clutch_smoothing: tuple[float, ...] = (0.3, 0.1, 0.03, 0.01)
     relaxed_only: bool = False
-    warm_start: str = "none"  # none | rules (a baseline-rules simulation as the first guess)
+    # none | rules (a baseline-rules simulation as the first guess) | a results folder of a hybrid run on the same
+    # cycle (e.g. a DP result): its timeseries.csv as the first guess
+    warm_start: str = "none"
     continuation_max_iter: int = 1500  # a continuation step that needs more is abandoned (rounding goes on)
     # IPOPT's "acceptable" stop, off unless acceptable_tol is given: every solve also ends (status
     # Solved_To_Acceptable_Level) after 15 iterations in a row with overall error <= acceptable_tol, constraint
@@ -151,6 +155,28 @@ def trust_move(dsoc: np.ndarray, radius: float) -> np.ndarray:
             taken.append(i)
             left -= d
     return np.asarray(taken if taken else [0], dtype=int)
+
+
+WARM_START_COLUMNS = ("soc", "pm_displacement_fraction", "pm_torque_nm", "gear")
+
+
+def read_warm_start(folder: str | Path, n_intervals: int, thermal: bool) -> pd.DataFrame:
+    """The time series of a results folder to start the NLP from (option ``warm_start``).
+
+    Raises ValueError naming the file and what is wrong when it is missing, lacks a column, or has another number
+    of intervals than the cycle (``n_intervals`` rows)."""
+    path = Path(folder) / "timeseries.csv"
+    if not path.is_file():
+        raise ValueError(f"no results time series {path} (a folder written by hhv-nlp solve is expected)")
+    ts = pd.read_csv(path)
+    need = WARM_START_COLUMNS + (("gas_temperature_k",) if thermal else ())
+    missing = [c for c in need if c not in ts.columns]
+    if missing:
+        raise ValueError(f"{path}: no column {missing[0]!r} (a hybrid result is expected)")
+    if len(ts) != n_intervals:
+        raise ValueError(f"{path}: {len(ts)} intervals, the problem's cycle has {n_intervals} (the same cycle is "
+                         "expected)")
+    return ts
 
 
 class BenchmarkNLP:
@@ -397,6 +423,15 @@ class BenchmarkNLP:
         Z[I_B] = np.where(self.moving, np.maximum(-self.T_req, 0.0) / KNM, 0.0)
         return self._join(S, Z)
 
+    def warm_start_guess(self) -> np.ndarray:
+        """The first guess that option ``warm_start`` names: ``none``, ``rules`` or a results folder."""
+        ws = self.options.warm_start
+        if ws == "none":
+            return self.initial_guess()
+        if ws == "rules":
+            return self.rules_guess()
+        return self.timeseries_guess(read_warm_start(ws, self.cycle.n_intervals, self.nx == 2))
+
     def rules_guess(self) -> np.ndarray:
         """Initial guess from a simulation with the baseline rules (option ``warm_start: rules``): their SOC (and
         gas temperature), strokes, clutch and gears. Only a starting point: the NLP optimises from it."""
@@ -499,7 +534,7 @@ class BenchmarkNLP:
         self.failed_seconds = 0.0
         lbx, ubx = self.bounds()
         if x0 is None:
-            x0 = self.rules_guess() if self.options.warm_start == "rules" else self.initial_guess()
+            x0 = self.warm_start_guess()
         sol, stats, t_solve = self._run(x0, lbx, ubx, "relaxed gears and clutch", quiet)
         iterations = int(stats.get("iter_count", 0))
         x = np.asarray(sol["x"]).ravel()
@@ -538,6 +573,25 @@ class BenchmarkNLP:
             status = stats.get("return_status", "unknown")
         return self._solution(x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve + self.failed_seconds,
                               status)
+
+    def integers_of(self, ts) -> tuple[np.ndarray, np.ndarray]:
+        """(gears, clutch) of a hybrid result's time series on this cycle: its gear where moving, the clutch engaged
+        where the PM turns (and wherever the engine alone cannot follow the cycle)."""
+        gears = np.where(self.moving, ts["gear"].to_numpy().astype(int), 0)
+        engaged = np.maximum(ts["pm_speed_rad_s"].to_numpy() > 0, self.needs_pm > 0) * (self.ratio > 0)
+        return gears, engaged.astype(float)
+
+    def solve_with_integers(self, ts, quiet: bool = True) -> BenchmarkSolution:
+        """The integer problem with the gears and clutch of a result's time series ``ts`` fixed, from that result's
+        trajectory: a diagnostic (is another solver's integer pattern, e.g. the DP's, cheaper in this model?), not
+        part of :meth:`solve`. The relaxed figures of the returned solution are nan."""
+        self.notes, self.failed_seconds = [], 0.0
+        gears, engaged = self.integers_of(ts)
+        lbx, ubx = self.bounds(gears, engaged)
+        sol, stats, t = self._run(self._integer_guess(self.timeseries_guess(ts), gears, engaged), lbx, ubx,
+                                  "gears and clutch of the given result fixed", quiet)
+        return self._solution(np.asarray(sol["x"]).ravel(), sol, np.nan, np.nan, 0, int(stats.get("iter_count", 0)),
+                              t, stats.get("return_status", "unknown"))
 
     def _round(self, x: np.ndarray, threshold: float, quiet: bool):
         """Integer solution from a (continuation) solution ``x``: the clutch engaged where |x| > ``threshold`` (and
