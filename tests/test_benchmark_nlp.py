@@ -49,7 +49,7 @@ def test_relaxed_bound_is_below_the_integer_result(solved):
 
 
 def test_nlp_and_dp_agree_on_a_short_cycle(solved):
-    """Same model and step rule. Measured (2026-12-15, trust-radius clutch search): NLP 0.19 % above the
+    """Same model and step rule. Measured (2026-12-15, filled trust moves): NLP 0.11 % above the
     801-point DP (0.82 % before any search), the clutch in the same state in 81 % of the moving intervals and,
     where it is, the same gear in all of them (95.7 % of all moving intervals; `python benchmarks/pm_benchmark.py
     short`, docs/benchmark.md). The gap is the clutch pattern: in the second launch both assist in some of the
