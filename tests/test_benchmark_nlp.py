@@ -124,7 +124,7 @@ def test_warm_start_from_the_rules_is_only_a_starting_point(truck, launch_cycle)
 def test_warm_start_from_a_dp_result_folder(truck, solved, tmp_path):
     """``warm_start`` naming a results folder: the DP's time series is the first guess (its SOC, strokes and
     gears), and the NLP optimises from there to a result as good as its own (it is only a start)."""
-    c, own, dp = solved
+    c, _, dp = solved
     res = dp_results(truck, c, dp, "adiabatic", "dp", DPOptions(soc_points=801), 0.3)
     res.timeseries.to_csv(tmp_path / "timeseries.csv", index=False)
     nlp = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions(warm_start=str(tmp_path)))
@@ -316,7 +316,7 @@ def test_clutch_search_never_raises_the_cost_and_prices_its_own_solution(truck, 
         with_search = solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3,
                                       BenchmarkOptions(clutch_search_moves=moves))
         assert with_search.total_cost <= without.total_cost + 1e-6
-        if moves == "trust":  # on this cycle they save about 1.2 g (187.5 -> 186.4 g, docs/benchmark.md)
+        if moves == "trust":  # on this cycle they save about 1.3 g (187.5 -> 186.2 g, docs/benchmark.md)
             assert with_search.total_cost < without.total_cost - 0.5
 
 
