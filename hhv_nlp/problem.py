@@ -334,7 +334,8 @@ BENCHMARK_SPEC = {
     "max_iter": Field("int", 3000, lo=1),
     "tol": Field("number", 1e-6, lo=1e-12, hi=1.0),
     "rounding_passes": Field("int", 4, lo=1, hi=50),
-    "clutch_smoothing": Field("numbers", [0.3, 0.1, 0.03, 0.01], lo=1e-6, hi=10.0),
+    # the continuation goes from a smooth clutch to a sharp one
+    "clutch_smoothing": Field("numbers", [0.3, 0.1, 0.03, 0.01], lo=1e-6, hi=10.0, decreasing=True),
     "clutch_search_passes": Field("int", 16, lo=0, hi=200),
     "clutch_search_moves": Field("str", "trust", choices=SEARCH_MOVES),
     "clutch_search_trust": Field("number", 0.05, lo=1e-6, hi=1.0),
@@ -379,11 +380,7 @@ def _solver_options(p: dict, design: dict, src: str) -> dict:
         return o
     if p["task"] == "benchmark":
         o = validate(raw, BENCHMARK_SPEC, src, "solver.")
-        eps = o["clutch_smoothing"]
-        if any(b >= a for a, b in zip(eps, eps[1:], strict=False)):
-            raise ProblemError(f"{src}: key 'solver.clutch_smoothing': expected strictly decreasing numbers (the "
-                               f"continuation goes from a smooth clutch to a sharp one), got {eps!r}")
-        o["clutch_smoothing"] = tuple(eps)
+        o["clutch_smoothing"] = tuple(o["clutch_smoothing"])
         if p["powertrain"] != "hybrid":
             raise ProblemError(f"{src}: key 'powertrain': task benchmark optimises the hybrid's power split (hybrid)")
         return o

@@ -33,6 +33,7 @@ class Field:
     min_length: int | None = None
     unit: str = ""
     increasing: bool = False
+    decreasing: bool = False
 
 
 def _fmt_range(f: Field) -> str:
@@ -99,6 +100,8 @@ def check_value(x: Any, f: Field, where: str, src: str) -> Any:
         vals = [_check_number(e, f, f"{where}[{i}]", src) for i, e in enumerate(x)]
         if f.increasing and any(b <= a for a, b in zip(vals, vals[1:], strict=False)):
             raise ProblemError(f"{src}: key '{where}': expected strictly increasing numbers, got {x!r}")
+        if f.decreasing and any(b >= a for a, b in zip(vals, vals[1:], strict=False)):
+            raise ProblemError(f"{src}: key '{where}': expected strictly decreasing numbers, got {x!r}")
         return vals
     if f.kind == "mapping":
         if not isinstance(x, dict):
