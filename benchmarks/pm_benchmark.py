@@ -31,7 +31,10 @@ from hhv_nlp.ocp.benchmark import SEARCH_MOVES, BenchmarkNLP, BenchmarkOptions, 
 from hhv_nlp.ocp.ipopt import SolverFailure
 from hhv_nlp.problem import load_problem
 
-WINDOWS = [("fmtv", 0, 300), ("nycc", 0, 300), ("wvu_city", 0, 300), ("cbd_truck", 0, 300)]
+# the public cycles the loaded truck can follow at the benchmark design (UDDS, HWFET, UDDS HDV, WVU interstate and
+# HHDDT65 it cannot: docs/dp.md); the first 300 s of each, or with --full the whole cycle
+WINDOWS = [("fmtv", 0, 300), ("nycc", 0, 300), ("wvu_city", 0, 300), ("cbd_truck", 0, 300), ("cbd_bus", 0, 300),
+           ("nyc_truck", 0, 300), ("new_york_bus", 0, 300)]
 
 
 def truck_of_benchmark(map_fit: str = "spline"):
@@ -47,9 +50,9 @@ def agreement(fidelities: list[str], cycles: list[str] | None = None, full: bool
     print("| cycle window | fidelity | DP grid | DP cost [g] | NLP relaxed [g] | NLP integer [g] | gap [%] | "
           "gears equal [%] | NLP build + solve [s] | DP [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for name, t0, t1 in WINDOWS:
-        if cycles and name not in cycles:
-            continue
+    windows = {name: (t0, t1) for name, t0, t1 in WINDOWS}
+    for name in cycles or windows:  # in the order asked for
+        t0, t1 = windows[name]
         c = load_cycle(name) if full else load_cycle(name).window(t0, t1)
         for fid in fidelities:
             opts = DPOptions(soc_points=801) if fid != "thermal" else DPOptions(soc_points=201, temperature_points=41)
@@ -130,7 +133,8 @@ def main() -> None:
     ap.add_argument("--result", default="results/dp_benchmark", help="integers: the folder whose integers are fixed")
     ap.add_argument("--fidelity", nargs="*", default=["adiabatic", "thermal"])
     ap.add_argument("--case", nargs=3, default=None)
-    ap.add_argument("--cycles", nargs="*", default=None, help="only these cycles of the window list")
+    ap.add_argument("--cycles", nargs="*", default=None, choices=[w[0] for w in WINDOWS],
+                    help="only these cycles of the window list, in this order")
     ap.add_argument("--full", action="store_true", help="whole cycles instead of their first 300 s")
     ap.add_argument("--acceptable-tol", type=float, default=None,
                     help="IPOPT acceptable stop as in problems/nlp_benchmark.yaml (with 5000 iterations)")
@@ -140,13 +144,17 @@ def main() -> None:
                     help="re-solves of the NLP's clutch search (solver.clutch_search_passes)")
     ap.add_argument("--search-moves", choices=SEARCH_MOVES, default=BenchmarkOptions.clutch_search_moves,
                     help="how a clutch-search move picks its flips (solver.clutch_search_moves)")
+    ap.add_argument("--search-max-iter", type=int, default=None,
+                    help="iteration cap of a clutch-search re-solve (solver.clutch_search_max_iter)")
     args = ap.parse_args()
     if args.what == "agreement":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
-        search = dict(clutch_search_passes=args.search_passes, clutch_search_moves=args.search_moves)
+        search = dict(clutch_search_passes=args.search_passes, clutch_search_moves=args.search_moves,
+                      clutch_search_max_iter=args.search_max_iter)
         opts = BenchmarkOptions(**search) if args.acceptable_tol is None else BenchmarkOptions(
             acceptable_tol=args.acceptable_tol, max_iter=5000, **search)
-        print(f"engine map: {args.engine_map}; clutch search: {args.search_passes} passes, {args.search_moves} moves")
+        print(f"engine map: {args.engine_map}; clutch search: {args.search_passes} passes, {args.search_moves} moves, "
+              f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations")
         agreement(args.fidelity, args.cycles, args.full, opts, args.engine_map)
     elif args.what == "short":
         short_cycle()

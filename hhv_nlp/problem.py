@@ -336,7 +336,9 @@ BENCHMARK_SPEC = {
     "rounding_passes": Field("int", 4, lo=1, hi=50),
     # the continuation goes from a smooth clutch to a sharp one
     "clutch_smoothing": Field("numbers", [0.3, 0.1, 0.03, 0.01], lo=1e-6, hi=10.0, decreasing=True),
+    "continuation_max_iter": Field("int", 1500, lo=1),
     "clutch_search_passes": Field("int", 16, lo=0, hi=200),
+    "clutch_search_max_iter": Field("int", None, lo=1),  # null: max_iter
     "clutch_search_moves": Field("str", "trust", choices=SEARCH_MOVES),
     "clutch_search_trust": Field("number", 0.05, lo=1e-6, hi=1.0),
     "clutch_search_fraction": Field("number", 0.25, lo=1e-6, hi=1.0),

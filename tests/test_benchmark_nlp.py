@@ -21,7 +21,7 @@ from hhv_nlp.ocp.benchmark import (
     solve_benchmark,
     trust_move,
 )
-from hhv_nlp.ocp.ipopt import SolverFailure
+from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure
 from hhv_nlp.ocp.transcription import interval_defect
 
 
@@ -239,7 +239,7 @@ def test_a_continuation_step_at_its_iteration_limit_hands_on_only_a_feasible_ite
     assert nlp._violation({"x": feasible, "g": g_fun(feasible, [1.0, 0.0])}, lbx, ubx) <= FEASIBLE_AT_LIMIT
     assert nlp._violation({"x": infeasible, "g": g_fun(infeasible, [1.0, 0.0])}, lbx, ubx) > 1e-3
     for x, accepted in ((feasible, True), (infeasible, False)):
-        nlp._solver = lambda quiet, max_iter=None, x=x: AtLimit(x)
+        nlp._solver = lambda x=x: AtLimit(x)
         with pytest.raises(SolverFailure, match="Maximum_Iterations_Exceeded after 7 iterations"):
             nlp._run(x, lbx, ubx, "step", True)
         if accepted:
@@ -335,6 +335,43 @@ def test_failed_solves_are_noted_and_timed(truck, launch_cycle):
     nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
                        BenchmarkOptions(continuation_max_iter=2, clutch_search_passes=0))
     sol = nlp.solve()
-    assert any("clutch continuation stopped" in n for n in sol.notes)
+    assert any("clutch continuation stopped" in n and "Maximum_Iterations_Exceeded" in n for n in sol.notes)
     assert nlp.failed_seconds > 0.0
     assert sol.solve_seconds >= nlp.failed_seconds
+
+
+def test_one_ipopt_instance_serves_every_iteration_limit(truck, launch_cycle):
+    """The iteration limit is set per solve (IPOPT's iteration callback), not by a new instance: a solve cut at
+    3 iterations reports IPOPT's iteration-limit status after exactly 3, and the same instance then solves the
+    problem to optimality."""
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3)
+    lbx, ubx = nlp.bounds()
+    first = nlp._solver()
+    with pytest.raises(SolverFailure, match="Maximum_Iterations_Exceeded after 3 iterations"):
+        nlp._run(nlp.initial_guess(), lbx, ubx, "cut", True, max_iter=3)
+    sol, stats, _ = nlp._run(nlp.initial_guess(), lbx, ubx, "whole", True)
+    assert nlp._solver() is first
+    assert stats["return_status"] in SUCCESS and stats["iter_count"] > 3
+
+
+def test_clutch_search_re_solves_are_capped_and_may_hand_on_a_feasible_iterate(truck, launch_cycle):
+    """Every search re-solve runs under clutch_search_max_iter and with feasible_at_limit (its last iterate at the
+    cap counts only when feasible: test_a_continuation_step_at_its_iteration_limit_hands_on_only_a_feasible_iterate);
+    the rounding's solves do not. The cost still never rises above the rounding's."""
+    opts = BenchmarkOptions(clutch_search_passes=4, clutch_search_max_iter=25)
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, opts)
+    calls = []
+    run = nlp._run
+
+    def spy(x0, lbx, ubx, what, quiet, eps=None, max_iter=None, feasible_at_limit=False):
+        calls.append((what, max_iter, feasible_at_limit))
+        return run(x0, lbx, ubx, what, quiet, eps, max_iter, feasible_at_limit)
+
+    nlp._run = spy
+    sol = nlp.solve()
+    search = [c for c in calls if c[0].startswith("clutch search")]
+    assert search and all(c[1:] == (25, True) for c in search)
+    assert all(c[1] is None for c in calls if c[0].startswith("integer pass"))
+    rounded = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
+                           BenchmarkOptions(clutch_search_passes=0)).solve()
+    assert sol.total_cost <= rounded.total_cost + 1e-6

@@ -50,8 +50,10 @@ Integer decisions, in five steps:
    kept and re-priced, and when it saved at least half its price the radius doubles (up to TRUST_GROWTH times
    the first); a worse one halves the radius (or the fraction), and a single flip that fails is not tried again
    (and leaves the radius as it was).
-   Every move is checked by a re-solve, so the returned cost never rises. The best integer solution is
-   returned.
+   Every move is checked by a re-solve, so the returned cost never rises. A re-solve stops after
+   ``clutch_search_max_iter`` iterations (default ``max_iter``); its last iterate then counts only if it meets
+   every constraint to FEASIBLE_AT_LIMIT (it is a feasible integer solution, noted), else the move fails. The
+   best integer solution is returned.
 
 Dynamics through :func:`hhv_nlp.ocp.transcription.interval_defect` (control held over the interval):
 trapezoidal, which is the DP's step rule (flows at both nodes, PM torque at the mean pressure difference), or
@@ -74,7 +76,7 @@ from hhv_nlp.models import gas
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import transmit
 from hhv_nlp.models.powertrain import Truck
-from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure, ipopt_options
+from hhv_nlp.ocp.ipopt import SUCCESS, IterationLimit, SolverFailure, ipopt_options, output
 from hhv_nlp.ocp.transcription import METHODS, interval_defect
 from hhv_nlp.simulate import best_gear, engine_points_all_gears, gear_feasibility
 
@@ -101,6 +103,10 @@ class BenchmarkOptions:
     # cycle (e.g. a DP result): its timeseries.csv as the first guess
     warm_start: str = "none"
     continuation_max_iter: int = 1500  # a continuation step that needs more is abandoned (rounding goes on)
+    # a clutch-search re-solve stops here (None: max_iter); its last iterate counts if it meets every constraint
+    # to FEASIBLE_AT_LIMIT (a feasible integer solution, possibly not yet optimal for its pattern), else the move
+    # fails
+    clutch_search_max_iter: int | None = None
     # IPOPT's "acceptable" stop, off unless acceptable_tol is given: every solve also ends (status
     # Solved_To_Acceptable_Level) after 15 iterations in a row with overall error <= acceptable_tol, constraint
     # violation <= 1e-6 and relative objective change <= acceptable_obj_change_tol
@@ -351,8 +357,15 @@ class BenchmarkNLP:
         integer_mode = ca.substitute(fuel, ca.vertcat(eps, smooth), ca.DM([1.0, 0.0]))
         self.fuel_fun = ca.Function("fuel", [self._X], [integer_mode])
         self._nlp = {"x": self._X, "p": ca.vertcat(eps, smooth), "f": J, "g": g}
-        self._solvers: dict = {}
-        self._solver(True)  # the IPOPT instance is part of the build
+        # one IPOPT instance for every solve (quiet or printing, any iteration limit): creating one derives the
+        # Jacobian and Hessian again, about 30 s on the duty cycle
+        self._limit = IterationLimit(self._X.shape[0], g.shape[0], 2)
+        o = self.options
+        extra = {} if o.acceptable_tol is None else {
+            "acceptable_tol": o.acceptable_tol, "acceptable_obj_change_tol": o.acceptable_obj_change_tol,
+            "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 15}
+        self._ipopt = ca.nlpsol("benchmark", "ipopt", self._nlp,
+                                {**ipopt_options(False, o.max_iter, o.tol, extra), "iteration_callback": self._limit})
         self.lbg = np.concatenate([np.zeros(self.n_eq * N), np.full(self.n_ineq * N, -np.inf)])
         self.ubg = np.zeros((self.n_eq + self.n_ineq) * N)
 
@@ -470,32 +483,27 @@ class BenchmarkNLP:
         return self._join(S, Z)
 
     # ------------------------------------------------------------------ solving
-    def _solver(self, quiet: bool, max_iter: int | None = None):
-        """IPOPT instances (quiet / printing, iteration limit), built on first use."""
-        key = (quiet, max_iter or self.options.max_iter)
-        if key not in self._solvers:
-            o = self.options
-            extra = None if o.acceptable_tol is None else {
-                "acceptable_tol": o.acceptable_tol, "acceptable_obj_change_tol": o.acceptable_obj_change_tol,
-                "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 15}
-            self._solvers[key] = ca.nlpsol("benchmark", "ipopt", self._nlp,
-                                           ipopt_options(quiet, key[1], o.tol, extra))
-        return self._solvers[key]
+    def _solver(self):
+        """The IPOPT instance (built with the problem)."""
+        return self._ipopt
 
     def _run(self, x0, lbx, ubx, what: str, quiet: bool, eps: float | None = None, max_iter: int | None = None,
              feasible_at_limit: bool = False):
         """One IPOPT solve from ``x0``; ``eps`` switches the clutch smoothing on. With ``feasible_at_limit`` an
-        iterate that meets every constraint to FEASIBLE_AT_LIMIT when the iteration limit is reached is returned
-        (for the continuation steps, which only prepare the rounding), recorded in ``notes``."""
-        solver = self._solver(quiet, max_iter)
+        iterate that meets every constraint to FEASIBLE_AT_LIMIT when the iteration limit ``max_iter`` (at most
+        the option's) is reached is returned, recorded in ``notes``: for the continuation steps, which only prepare
+        the rounding, and the search's re-solves, where such an iterate is a feasible integer solution."""
+        solver = self._solver()
         if not quiet:
             print(f"  benchmark NLP: {what}")
         args = dict(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg,
                     p=[1.0, 0.0] if eps is None else [eps, 1.0])
         t0 = time.perf_counter()
-        sol = solver(**args)
-        stats = solver.stats()
-        status = stats.get("return_status", "unknown")
+        self._limit.start(min(max_iter or self.options.max_iter, self.options.max_iter))
+        with output(quiet):
+            sol = solver(**args)
+        stats = dict(solver.stats())
+        status = stats["return_status"] = self._limit.status(stats.get("return_status", "unknown"))
         if status not in SUCCESS:
             viol = self._violation(sol, lbx, ubx)
             if not (feasible_at_limit and status == "Maximum_Iterations_Exceeded" and viol <= FEASIBLE_AT_LIMIT):
@@ -736,7 +744,8 @@ class BenchmarkNLP:
             what = (f"clutch search {n}: {len(top)} of {len(idx)} priced flips (saving {gain[top].sum():.2f} g, "
                     f"SOC change {dsoc[top].sum():.3f})")
             try:
-                cand = self._run(self._integer_guess(x, new_gear, new_engaged), lbx, ubx, what, quiet)
+                cand = self._run(self._integer_guess(x, new_gear, new_engaged), lbx, ubx, what, quiet,
+                                 max_iter=self.options.clutch_search_max_iter, feasible_at_limit=True)
             except SolverFailure as err:
                 failures.append(err.status)
                 cand = None
