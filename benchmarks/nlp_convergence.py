@@ -70,7 +70,7 @@ def fixed_integer_solve(truck, problem) -> tuple[int, float, float, str]:
                        problem.soc_final if problem.soc_final is not None else problem.soc_initial,
                        BenchmarkOptions())
     N = problem.cycle.n_intervals
-    gears = nlp.best_gears(np.zeros(N), np.zeros(N))
+    gears = nlp.best_gears(np.zeros(N), np.zeros(N), nlp.solution_gears(nlp.initial_guess()))
     engaged = (nlp.ratio > 0).astype(float)
     lbx, ubx = nlp.bounds(gears, engaged)
     solver = ca.nlpsol("fixed", "ipopt", nlp._nlp, ipopt_options(True, 3000, nlp.options.tol))

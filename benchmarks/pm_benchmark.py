@@ -8,6 +8,7 @@
     python benchmarks/pm_benchmark.py dp          # full-cycle DP times and peak memory (one case per process)
     python benchmarks/pm_benchmark.py integers --problem problems/nlp_benchmark.yaml --result results/dp_benchmark
                                                   # the NLP with another result's gears and clutch fixed
+    python benchmarks/pm_benchmark.py build --problem problems/nlp_benchmark_thermal.yaml   # NLP build seconds
 
 Record the printed tables in docs/benchmark.md and docs/benchmarks.md with the date.
 """
@@ -44,8 +45,13 @@ def truck_of_benchmark(map_fit: str = "spline"):
 
 
 def agreement(fidelities: list[str], cycles: list[str] | None = None, full: bool = False,
-              options: BenchmarkOptions | None = None, map_fit: str = "spline") -> None:
+              options: BenchmarkOptions | None = None, map_fit: str = "spline", dp_torque_points: int | None = None,
+              dp_stroke_points: int | None = None) -> None:
+    """NLP against the DP per cycle (window) and fidelity; DP grids 801 SOC points (adiabatic) or 201 x 41
+    (thermal), and the stroke and PM-torque grids given (the DP's defaults otherwise)."""
     options = options or BenchmarkOptions()
+    fine = dict(torque_points=dp_torque_points or DPOptions.torque_points,
+                stroke_points=dp_stroke_points or DPOptions.stroke_points)
     truck = truck_of_benchmark(map_fit)
     print("| cycle window | fidelity | DP grid | DP cost [g] | NLP relaxed [g] | NLP integer [g] | gap [%] | "
           "gears equal [%] | NLP build + solve [s] | DP [s] |")
@@ -55,7 +61,8 @@ def agreement(fidelities: list[str], cycles: list[str] | None = None, full: bool
         t0, t1 = windows[name]
         c = load_cycle(name) if full else load_cycle(name).window(t0, t1)
         for fid in fidelities:
-            opts = DPOptions(soc_points=801) if fid != "thermal" else DPOptions(soc_points=201, temperature_points=41)
+            opts = (DPOptions(soc_points=801, **fine) if fid != "thermal"
+                    else DPOptions(soc_points=201, temperature_points=41, **fine))
             dp = solve_dp(truck, c, fid, 0.5, 0.5, opts)
             t = time.perf_counter()
             try:
@@ -66,7 +73,8 @@ def agreement(fidelities: list[str], cycles: list[str] | None = None, full: bool
                 continue
             t_nlp = time.perf_counter() - t
             moving = c.v_mean > 1e-3
-            grid = f"{opts.soc_points}" + (f" x {opts.temperature_points}" if fid == "thermal" else "")
+            grid = (f"{opts.soc_points}" + (f" x {opts.temperature_points}" if fid == "thermal" else "")
+                    + f", {opts.torque_points} torques, {opts.stroke_points} strokes")
             print(f"| {c.name} | {fid} | {grid} | {dp.total_cost:.2f} | {nlp.relaxed_cost:.2f} | "
                   f"{nlp.total_cost:.2f} | {100 * (nlp.total_cost / dp.total_cost - 1):+.2f} | "
                   f"{100 * np.mean(nlp.gear[moving] == dp.gear[moving]):.1f} | {t_nlp:.1f} | {dp.seconds:.1f} |"
@@ -126,10 +134,30 @@ def fixed_integers(problem: str, result: str) -> None:
           f"{sol.iterations} | {sol.solve_seconds:.1f} | {sol.status} |", flush=True)
 
 
+def build_time(problem: str) -> None:
+    """Seconds to build a problem file's NLP (SX graph and the IPOPT instance, which derives the Jacobian and
+    Hessian), and to create one more IPOPT instance on the same graph: what a second instance, e.g. one per
+    iteration limit or print mode, would cost."""
+    import casadi as ca
+
+    from hhv_nlp.ocp.ipopt import ipopt_options
+
+    p = load_problem(problem)
+    truck = build_truck(p.vehicle, p.design)
+    soc_f = p.soc_final if p.soc_final is not None else p.soc_initial
+    t = time.perf_counter()
+    nlp = BenchmarkNLP(truck, p.cycle, p.accumulator_fidelity, p.soc_initial, soc_f, BenchmarkOptions(**p.solver))
+    t_build = time.perf_counter() - t
+    t = time.perf_counter()
+    ca.nlpsol("another", "ipopt", nlp._nlp, ipopt_options(True))
+    t_more = time.perf_counter() - t
+    print(f"| {problem} | {p.cycle.n_intervals} | {nlp._X.shape[0]} | {t_build:.1f} | {t_more:.1f} |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case", "integers"))
-    ap.add_argument("--problem", default="problems/nlp_benchmark.yaml", help="integers: the NLP's problem file")
+    ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case", "integers", "build"))
+    ap.add_argument("--problem", default="problems/nlp_benchmark.yaml", help="integers, build: the NLP's problem file")
     ap.add_argument("--result", default="results/dp_benchmark", help="integers: the folder whose integers are fixed")
     ap.add_argument("--fidelity", nargs="*", default=["adiabatic", "thermal"])
     ap.add_argument("--case", nargs=3, default=None)
@@ -144,6 +172,10 @@ def main() -> None:
                     help="re-solves of the NLP's clutch search (solver.clutch_search_passes)")
     ap.add_argument("--search-moves", choices=SEARCH_MOVES, default=BenchmarkOptions.clutch_search_moves,
                     help="how a clutch-search move picks its flips (solver.clutch_search_moves)")
+    ap.add_argument("--dp-torque-points", type=int, default=None,
+                    help="agreement: the DP's PM-torque table per stage (DPOptions.torque_points)")
+    ap.add_argument("--dp-stroke-points", type=int, default=None,
+                    help="agreement: the DP's stroke grid (DPOptions.stroke_points)")
     ap.add_argument("--search-max-iter", type=int, default=None,
                     help="iteration cap of a clutch-search re-solve (solver.clutch_search_max_iter)")
     args = ap.parse_args()
@@ -155,7 +187,8 @@ def main() -> None:
             acceptable_tol=args.acceptable_tol, max_iter=5000, **search)
         print(f"engine map: {args.engine_map}; clutch search: {args.search_passes} passes, {args.search_moves} moves, "
               f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations")
-        agreement(args.fidelity, args.cycles, args.full, opts, args.engine_map)
+        agreement(args.fidelity, args.cycles, args.full, opts, args.engine_map, args.dp_torque_points,
+                  args.dp_stroke_points)
     elif args.what == "short":
         short_cycle()
     elif args.what == "dp":
@@ -169,6 +202,10 @@ def main() -> None:
               "| IPOPT |")
         print("|---|---|---|---|---|---|---|---|")
         fixed_integers(args.problem, args.result)
+    elif args.what == "build":
+        print("| problem | intervals | variables | build [s] | one more IPOPT instance [s] |")
+        print("|---|---|---|---|---|")
+        build_time(args.problem)
     else:
         fid, ns, nt = args.case
         dp_case(fid, int(ns), int(nt))

@@ -375,3 +375,49 @@ def test_clutch_search_re_solves_are_capped_and_may_hand_on_a_feasible_iterate(t
     rounded = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
                            BenchmarkOptions(clutch_search_passes=0)).solve()
     assert sol.total_cost <= rounded.total_cost + 1e-6
+
+
+@pytest.fixture(scope="module")
+def bus_window():
+    """40 s of the New York bus cycle with launches beyond the engine alone (up to 1.7 m/s^2 at 7-12 m/s): the
+    PM must help in 6 intervals."""
+    from hhv_nlp.cycles import load_cycle
+
+    return load_cycle("new_york_bus").window(60, 100)
+
+
+def test_integer_gears_stay_within_the_gears_the_speed_allows(truck, bus_window):
+    """Where no gear can deliver the engine's share (here: the engine alone where the PM is needed), the model's
+    best gear has no answer (best_gear returns gear 1, not allowed at these speeds); the rounding then keeps the
+    solution's own gear. Fixing a gear the speed does not allow is refused: the interval's model does not evaluate
+    the engine in it, so it would run without fuel or limits (as it did before 2026-12-15, third stop)."""
+    from hhv_nlp.simulate import best_gear
+
+    nlp = BenchmarkNLP(truck, bus_window, "adiabatic", 0.5, 0.5)
+    N = bus_window.n_intervals
+    need = np.nonzero(nlp.needs_pm)[0]
+    assert len(need) >= 3
+    rate, raw = best_gear(truck, bus_window.v_mean, bus_window.accel, nlp.T_req)
+    assert np.all(np.isinf(rate[need])) and not np.any(nlp.allowed[raw[need] - 1, need])
+    gears = nlp.best_gears(np.zeros(N), np.zeros(N), nlp.solution_gears(nlp.initial_guess()))
+    moving = np.nonzero(nlp.moving)[0]
+    assert np.all(nlp.allowed[gears[moving] - 1, moving])
+    bad = gears.copy()
+    bad[need[0]] = raw[need[0]]
+    with pytest.raises(ValueError, match=f"gear {raw[need[0]]} fixed at interval {need[0]}"):
+        nlp.bounds(bad, (nlp.ratio > 0).astype(float))
+
+
+def test_nlp_and_a_fine_dp_agree_where_the_pm_is_needed(truck, bus_window):
+    """On the bus window the NLP and a DP with fine torque and stroke grids agree within 0.5 % (measured: NLP
+    141.99 g, DP 801 SOC x 961 torque x 161 strokes 142.20 g; with the default 121 x 41 the DP is 2.1 % higher, its
+    torque table loses the region next to the engine's full load). Before the gear fix above the NLP reported
+    99.6 g, with moving intervals burning no fuel."""
+    dp = solve_dp(truck, bus_window, "adiabatic", 0.5, 0.5,
+                  DPOptions(soc_points=801, torque_points=961, stroke_points=161))
+    coarse = solve_dp(truck, bus_window, "adiabatic", 0.5, 0.5, DPOptions(soc_points=801))
+    nlp = BenchmarkNLP(truck, bus_window, "adiabatic", 0.5, 0.5, BenchmarkOptions(clutch_search_passes=4)).solve()
+    moving = bus_window.v_mean > 1e-3
+    assert np.all(nlp.fuel_g[moving] > 0.3 * bus_window.dt[moving])  # the engine is fuelled while moving
+    assert nlp.total_cost == pytest.approx(dp.total_cost, rel=5e-3)
+    assert coarse.total_cost > dp.total_cost + 1.0  # the grid refinement the DP needs here (grams)

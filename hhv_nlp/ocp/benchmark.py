@@ -414,6 +414,13 @@ class BenchmarkNLP:
         lbZ[5 + G:] = self.Tg_min
         if gears is not None:
             onehot = (np.arange(1, G + 1)[:, None] == gears[None, :]) & self.moving[None, :]
+            # each interval's model evaluates the engine only in the gears its speed allows: a fixed gear outside
+            # them would run without fuel or limits
+            outside = self.moving & ~np.any(onehot & self.allowed, axis=0)
+            if np.any(outside):
+                k = int(np.nonzero(outside)[0][0])
+                raise ValueError(f"gear {int(gears[k])} fixed at interval {k} (t = {self.cycle.time_s[k]:g} s), "
+                                 f"where the speed allows gears {(np.nonzero(self.allowed[:, k])[0] + 1).tolist()}")
             lbZ[5:5 + G] = ubZ[5:5 + G] = onehot
             ubZ[5 + G:] = onehot * 20.0
             lbZ[5 + G:] = self.Tg_min * onehot
@@ -504,6 +511,8 @@ class BenchmarkNLP:
             sol = solver(**args)
         stats = dict(solver.stats())
         status = stats["return_status"] = self._limit.status(stats.get("return_status", "unknown"))
+        if self._limit.stopped and not quiet:  # IPOPT printed "stopping ... as requested by user"
+            print(f"  benchmark NLP: {what}: that stop is this solve's iteration limit ({self._limit.limit})")
         if status not in SUCCESS:
             viol = self._violation(sol, lbx, ubx)
             if not (feasible_at_limit and status == "Maximum_Iterations_Exceeded" and viol <= FEASIBLE_AT_LIMIT):
@@ -528,10 +537,14 @@ class BenchmarkNLP:
                          np.max(np.maximum(g - self.ubg, 0.0), initial=0.0),
                          np.max(np.maximum(lbx - x, 0.0), initial=0.0), np.max(np.maximum(x - ubx, 0.0), initial=0.0)))
 
-    def best_gears(self, T_pm: np.ndarray, brake: np.ndarray) -> np.ndarray:
-        """Best gear per interval for the engine's share T_req - T_pm + b, from the model (the DP's rule)."""
-        _, gear = best_gear(self.truck, self.cycle.v_mean, self.cycle.accel, self.T_req - T_pm + brake)
-        return np.where(self.moving, gear, 0)
+    def best_gears(self, T_pm: np.ndarray, brake: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+        """Best gear per interval for the engine's share T_req - T_pm + b, from the model (the DP's rule); where no
+        gear can deliver that share (a PM torque short of what the engine needs beside it), the gear ``fallback``
+        (e.g. the solution's own, :meth:`solution_gears`), which must be allowed."""
+        rate, gear = best_gear(self.truck, self.cycle.v_mean, self.cycle.accel, self.T_req - T_pm + brake)
+        # best_gear answers gear 1 where no gear can deliver; gear 1 may not be allowed at that speed, and a gear
+        # the interval's model does not evaluate would run without fuel or limits in the integer solve
+        return np.where(self.moving, np.where(np.isfinite(rate), gear, fallback), 0)
 
     def solve(self, quiet: bool = True, x0: np.ndarray | None = None) -> BenchmarkSolution:
         """Relaxed solve, clutch continuation, rounding and integer re-solves (module docstring).
@@ -622,7 +635,7 @@ class BenchmarkNLP:
         except SolverFailure as err:  # the gears are then chosen at the continuation's PM torque
             self._note(f"clutch-fixed relaxed solve: IPOPT {err.status}; gears from the last step", quiet)
         _, Z = self._split(x)
-        gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM)
+        gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM, self.solution_gears(x))
         best = None
         tried: set = set()
         passes = 0
@@ -647,7 +660,7 @@ class BenchmarkNLP:
             # clutch opened where the stroke is zero; stop when that was tried already
             x = best[0]
             _, Z = self._split(x)
-            gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM)
+            gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM, self.solution_gears(x))
             engaged = (self.clutch_state(x) * (((Z[I_XP] + Z[I_XM]) > 1e-4) | (self.needs_pm > 0))).astype(float)
             if (gears.tobytes(), engaged.tobytes()) in tried:
                 break
@@ -726,7 +739,8 @@ class BenchmarkNLP:
                 now = np.where(engaged > 0.5, H.shape[1] - 1, 0)  # column of the current decision
                 h_now = H[np.arange(N), now]
                 j = np.argmin(H, axis=1)
-                gain = h_now - H[np.arange(N), j]
+                with np.errstate(invalid="ignore"):  # inf - inf where nothing is possible: no gain (nan)
+                    gain = h_now - H[np.arange(N), j]
                 dsoc = np.abs(D[np.arange(N), j] - D[np.arange(N), now])
                 flip = ((j > 0) != (engaged > 0.5)) & (gain > 1e-9) & ~(self.needs_pm > 0)
             idx = np.array([k for k in np.nonzero(flip)[0] if k not in barred], dtype=int)
