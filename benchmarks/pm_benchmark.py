@@ -8,6 +8,7 @@
     python benchmarks/pm_benchmark.py dp          # full-cycle DP times and peak memory (one case per process)
     python benchmarks/pm_benchmark.py integers --problem problems/nlp_benchmark.yaml --result results/dp_benchmark
                                                   # the NLP with another result's gears and clutch fixed
+    python benchmarks/pm_benchmark.py dp-grids --full --cycles fmtv --fidelity adiabatic   # DP grid refinement
     python benchmarks/pm_benchmark.py build --problem problems/nlp_benchmark_thermal.yaml   # NLP build seconds
 
 Record the printed tables in docs/benchmark.md and docs/benchmarks.md with the date.
@@ -134,6 +135,27 @@ def fixed_integers(problem: str, result: str) -> None:
           f"{sol.iterations} | {sol.solve_seconds:.1f} | {sol.status} |", flush=True)
 
 
+DP_GRIDS = {"adiabatic": [(401, 121, 41, 21), (401, 481, 41, 21), (401, 481, 161, 21), (801, 961, 161, 21)],
+            "thermal": [(101, 121, 41, 21), (101, 481, 161, 21)]}
+
+
+def dp_grids(fidelities: list[str], cycles: list[str] | None, full: bool) -> None:
+    """The DP's cost as its SOC, PM-torque-table and stroke grids are refined (the SOC sweep of a problem file
+    refines the SOC grid alone)."""
+    truck = truck_of_benchmark()
+    print("| cycle | fidelity | SOC points | torque points | strokes | T points | DP cost [g] | DP [s] |")
+    print("|---|---|---|---|---|---|---|---|")
+    windows = {name: (t0, t1) for name, t0, t1 in WINDOWS}
+    for name in cycles or ["fmtv"]:
+        c = load_cycle(name) if full else load_cycle(name).window(*windows[name])
+        for fid in fidelities:
+            for sp, tp, st, tt in DP_GRIDS[fid]:
+                d = solve_dp(truck, c, fid, 0.5, 0.5, DPOptions(soc_points=sp, torque_points=tp, stroke_points=st,
+                                                               temperature_points=tt))
+                print(f"| {c.name} | {fid} | {sp} | {tp} | {st} | {tt if fid == 'thermal' else ''} | "
+                      f"{d.total_cost:.2f} | {d.seconds:.1f} |", flush=True)
+
+
 def build_time(problem: str) -> None:
     """Seconds to build a problem file's NLP (SX graph and the IPOPT instance, which derives the Jacobian and
     Hessian), and to create one more IPOPT instance on the same graph: what a second instance, e.g. one per
@@ -156,7 +178,7 @@ def build_time(problem: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case", "integers", "build"))
+    ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case", "dp-grids", "integers", "build"))
     ap.add_argument("--problem", default="problems/nlp_benchmark.yaml", help="integers, build: the NLP's problem file")
     ap.add_argument("--result", default="results/dp_benchmark", help="integers: the folder whose integers are fixed")
     ap.add_argument("--fidelity", nargs="*", default=["adiabatic", "thermal"])
@@ -176,17 +198,19 @@ def main() -> None:
                     help="agreement: the DP's PM-torque table per stage (DPOptions.torque_points)")
     ap.add_argument("--dp-stroke-points", type=int, default=None,
                     help="agreement: the DP's stroke grid (DPOptions.stroke_points)")
+    ap.add_argument("--warm-start", default="none", choices=("none", "rules"),
+                    help="agreement: the NLP's first guess (solver.warm_start)")
     ap.add_argument("--search-max-iter", type=int, default=None,
                     help="iteration cap of a clutch-search re-solve (solver.clutch_search_max_iter)")
     args = ap.parse_args()
     if args.what == "agreement":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
         search = dict(clutch_search_passes=args.search_passes, clutch_search_moves=args.search_moves,
-                      clutch_search_max_iter=args.search_max_iter)
+                      clutch_search_max_iter=args.search_max_iter, warm_start=args.warm_start)
         opts = BenchmarkOptions(**search) if args.acceptable_tol is None else BenchmarkOptions(
             acceptable_tol=args.acceptable_tol, max_iter=5000, **search)
         print(f"engine map: {args.engine_map}; clutch search: {args.search_passes} passes, {args.search_moves} moves, "
-              f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations")
+              f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations; warm start {args.warm_start}")
         agreement(args.fidelity, args.cycles, args.full, opts, args.engine_map, args.dp_torque_points,
                   args.dp_stroke_points)
     elif args.what == "short":
@@ -202,6 +226,8 @@ def main() -> None:
               "| IPOPT |")
         print("|---|---|---|---|---|---|---|---|")
         fixed_integers(args.problem, args.result)
+    elif args.what == "dp-grids":
+        dp_grids(args.fidelity, args.cycles, args.full)
     elif args.what == "build":
         print("| problem | intervals | variables | build [s] | one more IPOPT instance [s] |")
         print("|---|---|---|---|---|")

@@ -278,7 +278,11 @@ def load_problem(path: str | Path) -> Problem:
                            "(baseline_rules)")
     solver = _solver_options(p, design, src)
     if p["task"] == "benchmark" and solver["warm_start"] not in ("none", "rules"):
-        solver["warm_start"] = _warm_start_folder(solver["warm_start"], base, cycle, p["model"]["accumulator"], src)
+        solver["warm_start"] = _results_folder(solver["warm_start"], "warm_start", "none, rules or ", base, cycle,
+                                               p["model"]["accumulator"], src)
+    if p["task"] == "benchmark" and solver["search_from"] != "none":
+        solver["search_from"] = _results_folder(solver["search_from"], "search_from", "none or ", base, cycle,
+                                                p["model"]["accumulator"], src)
     return Problem(name=p["name"], task=p["task"], source=path, vehicle_name=vpath, vehicle=vehicle,
                    powertrain=p["powertrain"], design=design, cycle_spec=p["cycle"], cycle=cycle,
                    accumulator_fidelity=p["model"]["accumulator"], controller=controller, solver=solver,
@@ -287,16 +291,17 @@ def load_problem(path: str | Path) -> Problem:
                    raw=data)
 
 
-def _warm_start_folder(spec: str, base: Path, cycle: Cycle, fidelity: str, src: str) -> str:
-    """``solver.warm_start`` naming a results folder (relative to the problem file): checked now, so that a bad
-    folder stops the run before anything is solved or written."""
+def _results_folder(spec: str, key: str, other: str, base: Path, cycle: Cycle, fidelity: str, src: str) -> str:
+    """``solver.<key>`` naming a results folder (relative to the problem file): checked now, so that a bad
+    folder stops the run before anything is solved or written; ``other``: the key's other values, for the
+    message."""
     folder = Path(spec)
     folder = folder if folder.is_absolute() else base / folder
     try:
         read_warm_start(folder, cycle.n_intervals, fidelity == "thermal")
     except ValueError as exc:
-        raise ProblemError(f"{src}: key 'solver.warm_start': expected none, rules or a results folder of a hybrid "
-                           f"run on this cycle; {exc}") from None
+        raise ProblemError(f"{src}: key 'solver.{key}': expected {other}a results folder of a hybrid run on this "
+                           f"cycle; {exc}") from None
     return str(folder)
 
 
@@ -346,6 +351,7 @@ BENCHMARK_SPEC = {
     "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
     "relaxed_only": Field("bool", False),
     "warm_start": Field("str", "none"),  # none | rules | a results folder (checked in load_problem)
+    "search_from": Field("str", "none"),  # none | a results folder whose gears and clutch start the search
 }
 GRADEABILITY_SPEC = {
     "grades_percent": Field("numbers", [2.0, 3.0], lo=0.0, hi=40.0, min_length=1),

@@ -17,6 +17,7 @@ from hhv_nlp.ocp.benchmark import (
     I_XP,
     BenchmarkNLP,
     BenchmarkOptions,
+    benchmark_results,
     read_warm_start,
     solve_benchmark,
     trust_move,
@@ -147,6 +148,25 @@ def test_warm_start_from_a_dp_result_folder(truck, solved, tmp_path):
         read_warm_start(_without(tmp_path, "gas_temperature_k"), c.n_intervals, True)
     with pytest.raises(ValueError, match="no results time series"):
         read_warm_start(tmp_path / "none", c.n_intervals, False)
+
+
+def test_search_from_an_earlier_result_goes_on_with_its_integers(truck, solved, tmp_path):
+    """``search_from`` naming a results folder: the integer problem with that result's gears and clutch, then the
+    clutch search from there. From the rounding's result (no search) the search lowers the cost or keeps it, the
+    gears and clutch before any move are the folder's, and the relaxed bound is not reported (null)."""
+    c, _, _ = solved
+    rounded = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions(clutch_search_passes=0)).solve()
+    res = benchmark_results(truck, c, rounded, "adiabatic", "rounded", BenchmarkOptions(), 0.3)
+    res.timeseries.to_csv(tmp_path / "timeseries.csv", index=False)
+    same = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3,
+                        BenchmarkOptions(search_from=str(tmp_path), clutch_search_passes=0)).solve()
+    assert np.array_equal(same.gear, rounded.gear) and np.array_equal(same.engaged, rounded.engaged)
+    assert same.total_cost == pytest.approx(rounded.total_cost, abs=0.05)  # grams: a re-solve of the same pattern
+    went_on = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3,
+                           BenchmarkOptions(search_from=str(tmp_path), clutch_search_passes=6)).solve()
+    assert went_on.total_cost <= same.total_cost + 1e-6
+    summary = benchmark_results(truck, c, went_on, "adiabatic", "went_on", BenchmarkOptions(), 0.3).summary
+    assert summary["relaxed_cost_g"] is None and summary["integrality_gap_percent"] is None
 
 
 def _without(folder, column):

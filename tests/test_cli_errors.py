@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,6 +43,10 @@ CASES = {
                               ["solver.clutch_smoothing[1]"]),
     "warm_start_missing": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  warm_start: nowhere\n",
                            ["solver.warm_start", "none, rules or a results folder", "timeseries.csv"]),
+    "search_from_missing": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  search_from: nowhere\n",
+                            ["solver.search_from", "none or a results folder", "timeseries.csv"]),
+    "search_max_iter_zero": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  clutch_search_max_iter: 0\n",
+                             ["solver.clutch_search_max_iter", ">= 1"]),
     "number_as_text": (GOOD + "vehicle_overrides:\n  vehicle.accessory_power_w: 4e3\n", ["write 1.0e+6"]),
     "bad_fidelity": (GOOD + "model:\n  accumulator: polytropic\n", ["model.accumulator", "isothermal"]),
     "model_not_mapping": (GOOD + "model: thermal\n", ["key 'model'", "expected a mapping"]),
@@ -108,3 +113,12 @@ def test_cycle_window_poses_the_problem_on_part_of_the_cycle(tmp_path):
     f.write_text(GOOD)
     whole = load_problem(f).cycle
     assert np.array_equal(p.cycle.speed_mps, whole.speed_mps[(whole.time_s >= 100) & (whole.time_s <= 400)])
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[1] / "problems").glob("*.yaml")),
+                         ids=lambda p: p.name)
+def test_every_shipped_problem_file_validates(path, capsys):
+    """The problem files in problems/ are what users start from: each one reads and validates (folders they name,
+    such as search_from's results folder, included)."""
+    assert main(["validate", str(path)]) == 0
+    assert ": ok (task " in capsys.readouterr().out

@@ -55,6 +55,10 @@ Integer decisions, in five steps:
    every constraint to FEASIBLE_AT_LIMIT (it is a feasible integer solution, noted), else the move fails. The
    best integer solution is returned.
 
+With ``search_from`` (a results folder, e.g. an earlier NLP result on the same cycle) steps 1-4 are skipped: the
+integer problem is solved with that result's gears and clutch fixed, from its trajectory, and step 5 goes on
+from there (the relaxed figures are then nan, null in the results).
+
 Dynamics through :func:`hhv_nlp.ocp.transcription.interval_defect` (control held over the interval):
 trapezoidal, which is the DP's step rule (flows at both nodes, PM torque at the mean pressure difference), or
 Hermite-Simpson. Cost: fuel + alpha (SOC_N - SOC_f)^2, or a hard final window, as in the DP.
@@ -102,6 +106,10 @@ class BenchmarkOptions:
     # none | rules (a baseline-rules simulation as the first guess) | a results folder of a hybrid run on the same
     # cycle (e.g. a DP result): its timeseries.csv as the first guess
     warm_start: str = "none"
+    # none | a results folder of a hybrid run on the same cycle (e.g. an earlier NLP result): steps 1-4 skipped,
+    # the integer problem solved with that result's gears and clutch and the clutch search started from there
+    # (to go on with a search; the relaxed bound is then not computed)
+    search_from: str = "none"
     continuation_max_iter: int = 1500  # a continuation step that needs more is abandoned (rounding goes on)
     # a clutch-search re-solve stops here (None: max_iter); its last iterate counts if it meets every constraint
     # to FEASIBLE_AT_LIMIT (a feasible integer solution, possibly not yet optimal for its pattern), else the move
@@ -553,6 +561,9 @@ class BenchmarkNLP:
         number is returned then); a failed continuation step or later pass is recorded in ``notes`` instead."""
         self.notes = []
         self.failed_seconds = 0.0
+        if self.options.search_from != "none":
+            return self._search_from(read_warm_start(self.options.search_from, self.cycle.n_intervals, self.nx == 2),
+                                     quiet)
         lbx, ubx = self.bounds()
         if x0 is None:
             x0 = self.warm_start_guess()
@@ -607,12 +618,31 @@ class BenchmarkNLP:
         trajectory: a diagnostic (is another solver's integer pattern, e.g. the DP's, cheaper in this model?), not
         part of :meth:`solve`. The relaxed figures of the returned solution are nan."""
         self.notes, self.failed_seconds = [], 0.0
+        (x, sol, stats), iterations, t = self._fixed_integers_of(ts, "gears and clutch of the given result fixed",
+                                                                 quiet)
+        return self._solution(x, sol, np.nan, np.nan, 0, iterations, t, stats.get("return_status", "unknown"))
+
+    def _fixed_integers_of(self, ts, what: str, quiet: bool):
+        """((x, sol, stats), iterations, seconds) of the integer problem with the gears and clutch of time series
+        ``ts`` fixed, solved from its trajectory; raises SolverFailure when the solve fails."""
         gears, engaged = self.integers_of(ts)
         lbx, ubx = self.bounds(gears, engaged)
-        sol, stats, t = self._run(self._integer_guess(self.timeseries_guess(ts), gears, engaged), lbx, ubx,
-                                  "gears and clutch of the given result fixed", quiet)
-        return self._solution(np.asarray(sol["x"]).ravel(), sol, np.nan, np.nan, 0, int(stats.get("iter_count", 0)),
-                              t, stats.get("return_status", "unknown"))
+        sol, stats, t = self._run(self._integer_guess(self.timeseries_guess(ts), gears, engaged), lbx, ubx, what,
+                                  quiet)
+        return (np.asarray(sol["x"]).ravel(), sol, stats), int(stats.get("iter_count", 0)), t
+
+    def _search_from(self, ts, quiet: bool) -> BenchmarkSolution:
+        """Option ``search_from``: the integer problem with the gears and clutch of time series ``ts`` fixed, then
+        the clutch search from there. Raises SolverFailure when that integer solve fails."""
+        best, iterations, t_solve = self._fixed_integers_of(ts, "gears and clutch of the search_from result fixed",
+                                                            quiet)
+        if self.options.clutch_search_passes > 0:
+            best, n_iter, t = self._clutch_search(best, quiet)
+            t_solve += t
+            iterations += n_iter
+        x, sol, stats = best
+        return self._solution(x, sol, np.nan, np.nan, 0, iterations, t_solve + self.failed_seconds,
+                              stats.get("return_status", "unknown"))
 
     def _round(self, x: np.ndarray, threshold: float, quiet: bool):
         """Integer solution from a (continuation) solution ``x``: the clutch engaged where |x| > ``threshold`` (and
@@ -846,10 +876,12 @@ def benchmark_results(truck: Truck, cycle: Cycle, sol: BenchmarkSolution, fideli
     summary = {
         "controller": "direct-collocation NLP",
         "terminal_cost_g": sol.total_cost - fuel,
-        "relaxed_cost_g": sol.relaxed_cost,
-        "relaxed_fuel_g": sol.relaxed_fuel_g,
+        # null when the relaxed problem was not solved (option search_from)
+        "relaxed_cost_g": None if np.isnan(sol.relaxed_cost) else sol.relaxed_cost,
+        "relaxed_fuel_g": None if np.isnan(sol.relaxed_fuel_g) else sol.relaxed_fuel_g,
         "integer_cost_g": sol.total_cost,
-        "integrality_gap_percent": 100.0 * (sol.total_cost - sol.relaxed_cost) / sol.relaxed_cost,
+        "integrality_gap_percent": (None if np.isnan(sol.relaxed_cost)
+                                    else 100.0 * (sol.total_cost - sol.relaxed_cost) / sol.relaxed_cost),
         "rounding_passes": sol.rounding_passes,
         "pm_engaged_intervals": int(np.sum(sol.engaged)),
         "heuristic_notes": list(sol.notes),
