@@ -35,8 +35,12 @@ from hhv_nlp.problem import load_problem
 
 # the public cycles the loaded truck can follow at the benchmark design (UDDS, HWFET, UDDS HDV, WVU interstate and
 # HHDDT65 it cannot: docs/dp.md); the first 300 s of each, or with --full the whole cycle
-WINDOWS = [("fmtv", 0, 300), ("nycc", 0, 300), ("wvu_city", 0, 300), ("cbd_truck", 0, 300), ("cbd_bus", 0, 300),
-           ("nyc_truck", 0, 300), ("new_york_bus", 0, 300)]
+WINDOWS = {name: (0, 300) for name in ("fmtv", "nycc", "wvu_city", "cbd_truck", "cbd_bus", "nyc_truck", "new_york_bus")}
+
+
+def benchmark_cycle(name: str, full: bool):
+    """Cycle ``name`` of WINDOWS: the whole cycle (``full``) or its window."""
+    return load_cycle(name) if full else load_cycle(name).window(*WINDOWS[name])
 
 
 def truck_of_benchmark(map_fit: str = "spline"):
@@ -57,10 +61,8 @@ def agreement(fidelities: list[str], cycles: list[str] | None = None, full: bool
     print("| cycle window | fidelity | DP grid | DP cost [g] | NLP relaxed [g] | NLP integer [g] | gap [%] | "
           "gears equal [%] | NLP build + solve [s] | DP [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    windows = {name: (t0, t1) for name, t0, t1 in WINDOWS}
-    for name in cycles or windows:  # in the order asked for
-        t0, t1 = windows[name]
-        c = load_cycle(name) if full else load_cycle(name).window(t0, t1)
+    for name in cycles or WINDOWS:  # in the order asked for
+        c = benchmark_cycle(name, full)
         for fid in fidelities:
             opts = (DPOptions(soc_points=801, **fine) if fid != "thermal"
                     else DPOptions(soc_points=201, temperature_points=41, **fine))
@@ -145,9 +147,8 @@ def dp_grids(fidelities: list[str], cycles: list[str] | None, full: bool) -> Non
     truck = truck_of_benchmark()
     print("| cycle | fidelity | SOC points | torque points | strokes | T points | DP cost [g] | DP [s] |")
     print("|---|---|---|---|---|---|---|---|")
-    windows = {name: (t0, t1) for name, t0, t1 in WINDOWS}
     for name in cycles or ["fmtv"]:
-        c = load_cycle(name) if full else load_cycle(name).window(*windows[name])
+        c = benchmark_cycle(name, full)
         for fid in fidelities:
             for sp, tp, st, tt in DP_GRIDS[fid]:
                 d = solve_dp(truck, c, fid, 0.5, 0.5, DPOptions(soc_points=sp, torque_points=tp, stroke_points=st,
@@ -183,7 +184,7 @@ def main() -> None:
     ap.add_argument("--result", default="results/dp_benchmark", help="integers: the folder whose integers are fixed")
     ap.add_argument("--fidelity", nargs="*", default=["adiabatic", "thermal"])
     ap.add_argument("--case", nargs=3, default=None)
-    ap.add_argument("--cycles", nargs="*", default=None, choices=[w[0] for w in WINDOWS],
+    ap.add_argument("--cycles", nargs="*", default=None, choices=list(WINDOWS),
                     help="only these cycles of the window list, in this order")
     ap.add_argument("--full", action="store_true", help="whole cycles instead of their first 300 s")
     ap.add_argument("--acceptable-tol", type=float, default=None,
