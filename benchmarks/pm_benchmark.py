@@ -4,6 +4,7 @@
     python benchmarks/pm_benchmark.py agreement --full --cycles nycc --fidelity adiabatic   # whole cycles
     python benchmarks/pm_benchmark.py agreement --engine-map convex   # both solvers on the convex engine map
     python benchmarks/pm_benchmark.py agreement --search-passes 30    # a longer clutch search
+    python benchmarks/pm_benchmark.py agreement --window-passes 30    # then the window search
     python benchmarks/pm_benchmark.py short       # DP vs NLP on the tests' 77 s cycle (seconds)
     python benchmarks/pm_benchmark.py dp          # full-cycle DP times and peak memory (one case per process)
     python benchmarks/pm_benchmark.py integers --problem problems/nlp_benchmark.yaml --result results/dp_benchmark
@@ -203,15 +204,21 @@ def main() -> None:
                     help="agreement: the NLP's first guess (solver.warm_start)")
     ap.add_argument("--search-max-iter", type=int, default=None,
                     help="iteration cap of a clutch-search re-solve (solver.clutch_search_max_iter)")
+    ap.add_argument("--window-passes", type=int, default=BenchmarkOptions.window_search_passes,
+                    help="re-solves of the NLP's window search after the clutch search (solver.window_search_passes)")
+    ap.add_argument("--window-length", type=int, default=BenchmarkOptions.window_search_length,
+                    help="intervals per window of the window search (solver.window_search_length)")
     args = ap.parse_args()
     if args.what == "agreement":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
         search = dict(clutch_search_passes=args.search_passes, clutch_search_moves=args.search_moves,
-                      clutch_search_max_iter=args.search_max_iter, warm_start=args.warm_start)
+                      clutch_search_max_iter=args.search_max_iter, warm_start=args.warm_start,
+                      window_search_passes=args.window_passes, window_search_length=args.window_length)
         opts = BenchmarkOptions(**search) if args.acceptable_tol is None else BenchmarkOptions(
             acceptable_tol=args.acceptable_tol, max_iter=5000, **search)
         print(f"engine map: {args.engine_map}; clutch search: {args.search_passes} passes, {args.search_moves} moves, "
-              f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations; warm start {args.warm_start}")
+              f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations; window search: "
+              f"{args.window_passes} passes of {args.window_length} intervals; warm start {args.warm_start}")
         agreement(args.fidelity, args.cycles, args.full, opts, args.engine_map, args.dp_torque_points,
                   args.dp_stroke_points)
     elif args.what == "short":

@@ -347,6 +347,8 @@ BENCHMARK_SPEC = {
     "clutch_search_moves": Field("str", "trust", choices=SEARCH_MOVES),
     "clutch_search_trust": Field("number", 0.05, lo=1e-6, hi=1.0),
     "clutch_search_fraction": Field("number", 0.25, lo=1e-6, hi=1.0),
+    "window_search_passes": Field("int", 0, lo=0, hi=500),
+    "window_search_length": Field("int", 30, lo=2),
     "acceptable_tol": Field("number", None, lo=1e-12, hi=1e3),
     "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
     "relaxed_only": Field("bool", False),

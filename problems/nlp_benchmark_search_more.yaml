@@ -1,8 +1,10 @@
-# The clutch search of problems/nlp_benchmark.yaml gone on: the integer problem with the gears and clutch of
-# results/nlp_benchmark (written by `hhv-nlp solve problems/nlp_benchmark.yaml`) re-solved, then 20 more search
-# passes, each re-solve capped at 1000 IPOPT iterations (its last iterate kept if feasible). The same problem
-# (design, cycle, fidelity, SOC, terminal penalty) as nlp_benchmark.yaml and dp_benchmark.yaml; the time it
-# adds is in docs/benchmarks.md, the result in docs/benchmark.md.
+# The search of problems/nlp_benchmark.yaml gone on: the integer problem with the gears and clutch of
+# results/nlp_benchmark (written by `hhv-nlp solve problems/nlp_benchmark.yaml`) re-solved, then 20 more
+# clutch-search passes and 30 passes of the window search (30-interval windows whose clutch and strokes are
+# re-chosen at the costate prices with the window's SOC use held), each re-solve capped at 1000 IPOPT
+# iterations (its last iterate kept if feasible). The same problem (design, cycle, fidelity, SOC, terminal
+# penalty) as nlp_benchmark.yaml and dp_benchmark.yaml; the time it adds is in docs/benchmarks.md, the result
+# in docs/benchmark.md.
 name: nlp_benchmark_search_more
 task: benchmark
 powertrain: hybrid
@@ -29,3 +31,5 @@ solver:
   search_from: ../results/nlp_benchmark
   clutch_search_passes: 20
   clutch_search_max_iter: 1000
+  window_search_passes: 30
+  window_search_length: 30

@@ -21,6 +21,7 @@ from hhv_nlp.ocp.benchmark import (
     read_warm_start,
     solve_benchmark,
     trust_move,
+    window_reallocation,
 )
 from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure
 from hhv_nlp.ocp.transcription import interval_defect
@@ -348,6 +349,36 @@ def test_trust_move_fills_the_radius_passing_over_large_flips():
     assert trust_move(np.array([0.2, 0.1]), 0.05).tolist() == [0]
     taken = trust_move(np.full(40, 0.004), 0.05)
     assert len(taken) == 12 and np.sum(np.full(40, 0.004)[taken]) <= 0.05
+
+
+def test_window_reallocation_moves_the_windows_soc_use_between_its_intervals():
+    """By hand, two intervals stroking thin (columns: declutched, a large stroke, the own thin one; SOC use 0,
+    0.02, 0.01 each). At the prices alone both would take the large stroke (SOC use 0.04); with the window's use
+    held at 0.02 the first strokes hard and the second declutches, 5 + 3 against 4.2 + 4.3 g: a saving of 0.5 g.
+    An interval that must stay engaged never declutches; where the current decisions are best they stay."""
+    H = np.array([[5.0, 3.0, 4.2], [5.0, 3.4, 4.3]])
+    D = np.array([[0.0, 0.02, 0.01], [0.0, 0.02, 0.01]])
+    now = np.array([2, 2])
+    choice, saving, miss = window_reallocation(H, D, now, np.array([False, False]))
+    assert choice.tolist() == [1, 0] and saving == pytest.approx(0.5) and miss == pytest.approx(0.0, abs=1e-12)
+    choice, _, _ = window_reallocation(H, D, now, np.array([False, True]))
+    assert choice[1] != 0
+    best_now = np.array([[5.0, 6.0, 4.0], [5.0, 6.0, 4.0]])
+    choice, saving, miss = window_reallocation(best_now, D, now, np.array([False, False]))
+    assert choice.tolist() == [2, 2] and saving == 0.0 and miss == 0.0
+
+
+def test_window_search_lowers_the_short_cycle_to_the_dp(truck, solved):
+    """The window search after the clutch search keeps only re-solved improvements, and on the tests' cycle it
+    takes the NLP from +0.11 % to within 0.1 % of the DP (186.20 -> 186.06 g against 185.99 g,
+    docs/benchmark.md)."""
+    c, nlp, dp = solved
+    assert nlp.total_cost > 1.001 * dp.total_cost  # the clutch search alone leaves more than 0.1 % here
+    nlp_w = solve_benchmark(truck, c, "adiabatic", 0.3, 0.3,
+                            BenchmarkOptions(window_search_passes=20, window_search_length=20))
+    assert nlp_w.total_cost <= nlp.total_cost + 1e-6
+    assert nlp_w.total_cost < 1.001 * dp.total_cost
+    assert set(np.unique(nlp_w.engaged)) <= {0.0, 1.0} and np.all(nlp_w.x[nlp_w.engaged == 0] == 0)
 
 
 def test_failed_solves_are_noted_and_timed(truck, launch_cycle):

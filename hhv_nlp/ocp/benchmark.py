@@ -21,7 +21,7 @@ Decision variables of interval k (torques in kN m, so every variable is O(1)):
 Fuel of the interval: dt sum_g w_g mdot_g(T_g). Gears infeasible whatever the engine delivers (engine below idle in
 a locked gear, above high idle, or over full load with its own inertia and accessories alone) are fixed at w_g = 0.
 
-Integer decisions, in five steps:
+Integer decisions, in six steps:
 
 1. relaxed: gears and clutch continuous. It is the per-interval convex hull of the integer problem (time sharing
    inside an interval), so its cost is a lower bound, reported as ``relaxed_cost_g`` (up to local optimality);
@@ -54,10 +54,20 @@ Integer decisions, in five steps:
    ``clutch_search_max_iter`` iterations (default ``max_iter``); its last iterate then counts only if it meets
    every constraint to FEASIBLE_AT_LIMIT (it is a feasible integer solution, noted), else the move fails. The
    best integer solution is returned.
+6. window search (``window_search_passes``, off by default): the flips of step 5 move stored energy between an
+   interval and the rest of the cycle one interval at a time, so they cannot rank the coordinated change of a
+   launch (stroke hard in a few intervals, declutch the others: the NLP otherwise keeps thin strokes, a local
+   optimum of the concave engine map). For windows of ``window_search_length`` intervals (overlapping by two
+   thirds), every interval of the window re-picks among the same priced alternatives with one extra multiplier
+   for the window, found by bisection so that the window's summed SOC defect stays what it is
+   (:func:`window_reallocation`): the window's own SOC use is moved between its intervals and the states at its
+   ends stay near where they were, where the prices hold. The window with the largest priced saving is re-solved
+   (its gears, clutch and, in the guess, strokes set to the choice); a cheaper result is kept and re-priced, a
+   window that does not pay is not tried again. As in step 5 every move is checked by a re-solve.
 
 With ``search_from`` (a results folder, e.g. an earlier NLP result on the same cycle) steps 1-4 are skipped: the
 integer problem is solved with that result's gears and clutch fixed, from its trajectory, and step 5 goes on
-from there (the relaxed figures are then nan, null in the results).
+from there (then step 6; the relaxed figures are then nan, null in the results).
 
 Dynamics through :func:`hhv_nlp.ocp.transcription.interval_defect` (control held over the interval):
 trapezoidal, which is the DP's step rule (flows at both nodes, PM torque at the mean pressure difference), or
@@ -88,6 +98,7 @@ KNM = 1e3  # torque scale of the decision variables [N m]
 FEASIBLE_AT_LIMIT = 1e-6  # constraint violation up to which a continuation step's last iterate is used
 I_XP, I_XM, I_E, I_TPM, I_B = range(5)
 SEARCH_MOVES = ("trust", "gain")  # how a clutch-search move picks its flips
+WINDOW_BUDGET_MISS = 0.01  # a window move whose choice misses the window's SOC use by more [-] is not tried
 TRUST_GROWTH = 4.0  # the clutch search's trust radius grows up to this multiple of clutch_search_trust
 P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE = range(8)
 
@@ -124,6 +135,9 @@ class BenchmarkOptions:
     clutch_search_moves: str = "trust"  # trust | gain (how a search move picks its flips, module docstring)
     clutch_search_trust: float = 0.05  # trust: summed |SOC change| of the flips in the first move (halved on failure)
     clutch_search_fraction: float = 0.25  # gain: share of the priced flips in the first move (halved on failure)
+    # re-solves of the window search (step 6, after the clutch search); 0: off
+    window_search_passes: int = 0
+    window_search_length: int = 30  # intervals per window of the window search
 
 
 @dataclass
@@ -169,6 +183,70 @@ def trust_move(dsoc: np.ndarray, radius: float) -> np.ndarray:
             taken.append(i)
             left -= d
     return np.asarray(taken if taken else [0], dtype=int)
+
+
+def window_reallocation(H: np.ndarray, D: np.ndarray, now: np.ndarray, keep_engaged: np.ndarray):
+    """One window's decisions re-chosen at the costate prices with the window's summed SOC defect held.
+
+    Each interval k of the window picks the column minimising H_k + mu D_k, with one extra multiplier mu for the
+    whole window found by bisection so that the summed SOC defect of the choice stays that of the current
+    decisions: the stored energy the window uses is moved between its intervals, not taken from the rest of the
+    cycle, so the prices (first order in the state change) are asked about a change that leaves the window's end
+    states where they were. The summed defect of the choice does not increase with mu (the usual argument of a
+    Lagrangian relaxation), so the bisection brackets the budget; the choice is discrete, so the budget is met only
+    up to the ``miss`` returned.
+
+    Parameters
+    ----------
+    H : (n, n_c) array
+        Priced alternatives of the window's intervals [g] (:meth:`BenchmarkNLP.clutch_prices`; column 0 the
+        declutched unit, inf where impossible).
+    D : (n, n_c) array
+        SOC defect of each alternative with the nodes held [-].
+    now : (n,) int array
+        Column of each interval's current decision.
+    keep_engaged : (n,) bool array
+        Intervals that may not declutch (the engine alone cannot follow the cycle there).
+
+    Returns
+    -------
+    (choice (n,) columns, saving [g] = sum H(now) - sum H(choice), miss [-] = summed defect of the choice minus
+    that of ``now``). With no better choice the current decisions are returned (saving 0, miss 0).
+    """
+    n = len(now)
+    rows = np.arange(n)
+    H = np.where(np.arange(H.shape[1])[None, :] == 0, np.where(keep_engaged[:, None], np.inf, H), H)
+    budget = float(D[rows, now].sum())
+    h_now = float(H[rows, now].sum())
+
+    def pick(mu: float):
+        with np.errstate(invalid="ignore"):  # inf + mu D stays inf; nan cannot arise with finite D
+            j = np.argmin(H + mu * D, axis=1)
+        return j, float(D[rows, j].sum()) - budget
+
+    lo, hi = -1.0, 1.0
+    j_lo, m_lo = pick(lo)
+    j_hi, m_hi = pick(hi)
+    while m_lo < 0.0 and lo > -1e7:  # widen until the bracket holds the budget (summed defect falls with mu)
+        lo *= 10.0
+        j_lo, m_lo = pick(lo)
+    while m_hi > 0.0 and hi < 1e7:
+        hi *= 10.0
+        j_hi, m_hi = pick(hi)
+    candidates = [(j_lo, m_lo), (j_hi, m_hi)]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        j, m = pick(mid)
+        candidates.append((j, m))
+        if m > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    j, m = min(candidates, key=lambda c: abs(c[1]))
+    saving = h_now - float(H[rows, j].sum())
+    if not np.isfinite(saving) or saving <= 0.0:
+        return now.copy(), 0.0, 0.0
+    return j, saving, m
 
 
 WARM_START_COLUMNS = ("soc", "pm_displacement_fraction", "pm_torque_nm", "gear")
@@ -595,12 +673,9 @@ class BenchmarkNLP:
                 x = np.asarray(sol["x"]).ravel()
                 threshold = eps
             best, passes, n_iter, t = self._round(x, threshold, quiet)
-            t_solve += t
-            iterations += n_iter
-            if self.options.clutch_search_passes > 0:
-                best, n_iter, t = self._clutch_search(best, quiet)
-                t_solve += t
-                iterations += n_iter
+            best, n_iter2, t2 = self._search(best, quiet)
+            t_solve += t + t2
+            iterations += n_iter + n_iter2
             x, sol, stats = best
             status = stats.get("return_status", "unknown")
         return self._solution(x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve + self.failed_seconds,
@@ -636,11 +711,10 @@ class BenchmarkNLP:
         the clutch search from there. Raises SolverFailure when that integer solve fails."""
         best, iterations, t_solve = self._fixed_integers_of(ts, "gears and clutch of the search_from result fixed",
                                                             quiet)
-        if self.options.clutch_search_passes > 0:
-            best, n_iter, t = self._clutch_search(best, quiet)
-            t_solve += t
-            iterations += n_iter
+        best, n_iter, t = self._search(best, quiet)
         x, sol, stats = best
+        iterations += n_iter
+        t_solve += t
         return self._solution(x, sol, np.nan, np.nan, 0, iterations, t_solve + self.failed_seconds,
                               stats.get("return_status", "unknown"))
 
@@ -750,6 +824,94 @@ class BenchmarkNLP:
         soc_defect = np.asarray(defect)[0].reshape(N, n_c)
         return H.reshape(N, n_c), strokes, gear.reshape(N, n_c), soc_defect
 
+    def _search(self, best, quiet: bool):
+        """Steps 5 and 6 of the module docstring (each if its passes are > 0) from the best integer solution
+        ``best`` = (x, sol, stats). Returns (best, iterations, seconds)."""
+        iterations, t_solve = 0, 0.0
+        for passes, step in ((self.options.clutch_search_passes, self._clutch_search),
+                             (self.options.window_search_passes, self._window_search)):
+            if passes > 0:
+                best, n_iter, t = step(best, quiet)
+                iterations += n_iter
+                t_solve += t
+        return best, iterations, t_solve
+
+    def _resolve_move(self, best, gears: np.ndarray, engaged: np.ndarray, what: str, quiet: bool,
+                      strokes: tuple[np.ndarray, np.ndarray] | None = None):
+        """Re-solve of a search move: the integer problem with ``gears`` and ``engaged`` fixed, from ``best``'s
+        solution projected on them (and, given ``strokes`` = (intervals, strokes), those strokes set in the
+        guess), stopped after ``clutch_search_max_iter`` iterations, a feasible last iterate counting.
+
+        Returns (the new best (x, sol, stats) if the re-solve is cheaper than ``best``, else None; its iterations;
+        its seconds; IPOPT's status if it failed, else None)."""
+        x0 = self._integer_guess(best[0], gears, engaged)
+        if strokes is not None:
+            S, Z = self._split(x0)
+            k, x_new = strokes
+            Z[I_XP, k], Z[I_XM, k] = np.maximum(x_new, 0.0), np.maximum(-x_new, 0.0)
+            x0 = self._join(S, Z)
+        lbx, ubx = self.bounds(gears, engaged)
+        try:
+            sol, stats, t = self._run(x0, lbx, ubx, what, quiet, max_iter=self.options.clutch_search_max_iter,
+                                      feasible_at_limit=True)
+        except SolverFailure as err:
+            return None, 0, 0.0, err.status
+        better = (np.asarray(sol["x"]).ravel(), sol, stats) if float(sol["f"]) < float(best[1]["f"]) - 1e-6 else None
+        return better, int(stats.get("iter_count", 0)), t, None
+
+    def _search_summary(self, name: str, failures: list[str], accepted: int, best, quiet: bool) -> None:
+        """Note a search's failed re-solves and print what it accepted."""
+        if failures:
+            self._note(f"{name}: {len(failures)} re-solve(s) failed (IPOPT {', '.join(sorted(set(failures)))}); "
+                       "those moves were rejected", quiet)
+        if not quiet:
+            print(f"  benchmark NLP: {name}: {accepted} move(s) accepted, cost {float(best[1]['f']):.3f} g")
+
+    def _window_search(self, best, quiet: bool):
+        """Step 6 of the module docstring from the best integer solution ``best`` = (x, sol, stats).
+        Returns (best, iterations, seconds)."""
+        N, W = self.cycle.n_intervals, self.options.window_search_length
+        starts = range(0, max(N - W, 0) + 1, max(1, W // 3))  # windows overlapping by two thirds
+        barred: set[int] = set()  # windows whose move did not pay
+        failures: list[str] = []
+        iterations, t_solve, accepted = 0, 0.0, 0
+        moves = None  # the priced window moves of ``best``, computed again only when a move is accepted
+        keep = self.needs_pm > 0
+        for n in range(1, self.options.window_search_passes + 1):
+            x, sol, _ = best
+            if moves is None:
+                H, strokes, gears_c, D = self.clutch_prices(x, sol["lam_g"])
+                engaged, gear = self.clutch_state(x), self.solution_gears(x)
+                now = np.where(engaged > 0.5, H.shape[1] - 1, 0)
+                moves = []
+                for a in starts:
+                    k = np.arange(a, min(a + W, N))
+                    choice, saving, miss = window_reallocation(H[k], D[k], now[k], keep[k])
+                    flips = (choice > 0) != (engaged[k] > 0.5)
+                    if saving > 1e-9 and flips.any() and abs(miss) <= WINDOW_BUDGET_MISS:
+                        moves.append((saving, a, k, choice, int(flips.sum())))
+                moves.sort(key=lambda m: -m[0])
+            moves = [m for m in moves if m[1] not in barred]
+            if not moves:
+                break
+            saving, a, k, choice, n_flips = moves[0]
+            new_engaged, new_gear = engaged.copy(), gear.copy()
+            new_engaged[k] = (choice > 0) * (self.ratio[k] > 0)
+            new_gear[k] = np.where(self.moving[k], gears_c[k, choice], 0)
+            what = (f"window search {n}: intervals {a}-{k[-1]}, {n_flips} clutch flips (saving {saving:.2f} g at "
+                    "the window's own SOC use)")
+            better, n_iter, t, failed = self._resolve_move(best, new_gear, new_engaged, what, quiet,
+                                                           (k, strokes[k, choice]))
+            iterations, t_solve = iterations + n_iter, t_solve + t
+            if failed:
+                failures.append(failed)
+            if better is not None:
+                best, accepted, moves = better, accepted + 1, None
+                continue
+            barred.add(a)
+        self._search_summary("window search", failures, accepted, best, quiet)
+        return best, iterations, t_solve
+
     def _clutch_search(self, best, quiet: bool):
         """Step 5 of the module docstring from the best integer solution ``best`` = (x, sol, stats).
         Returns (best, iterations, seconds)."""
@@ -784,37 +946,24 @@ class BenchmarkNLP:
             new_engaged, new_gear = engaged.copy(), gear.copy()
             new_engaged[top] = 1.0 - engaged[top]
             new_gear[top] = gears_c[top, j[top]]
-            lbx, ubx = self.bounds(new_gear, new_engaged)
             what = (f"clutch search {n}: {len(top)} of {len(idx)} priced flips (saving {gain[top].sum():.2f} g, "
                     f"SOC change {dsoc[top].sum():.3f})")
-            try:
-                cand = self._run(self._integer_guess(x, new_gear, new_engaged), lbx, ubx, what, quiet,
-                                 max_iter=self.options.clutch_search_max_iter, feasible_at_limit=True)
-            except SolverFailure as err:
-                failures.append(err.status)
-                cand = None
-            if cand is not None:
-                sol_c, stats_c, t = cand
-                t_solve += t
-                iterations += int(stats_c.get("iter_count", 0))
-                if float(sol_c["f"]) < float(sol["f"]) - 1e-6:
-                    if float(sol["f"]) - float(sol_c["f"]) >= 0.5 * gain[top].sum():
-                        # the prices held: a larger radius next (a trust region's rule), up to TRUST_GROWTH times
-                        # the first one
-                        trust = min(2.0 * trust, TRUST_GROWTH * self.options.clutch_search_trust)
-                    best = (np.asarray(sol_c["x"]).ravel(), sol_c, stats_c)
-                    accepted += 1
-                    flip = None
-                    continue
+            better, n_iter, t, failed = self._resolve_move(best, new_gear, new_engaged, what, quiet)
+            iterations, t_solve = iterations + n_iter, t_solve + t
+            if failed:
+                failures.append(failed)
+            if better is not None:
+                if float(sol["f"]) - float(better[1]["f"]) >= 0.5 * gain[top].sum():
+                    # the prices held: a larger radius next (a trust region's rule), up to TRUST_GROWTH times the
+                    # first one
+                    trust = min(2.0 * trust, TRUST_GROWTH * self.options.clutch_search_trust)
+                best, accepted, flip = better, accepted + 1, None
+                continue
             if len(top) == 1:
                 barred.add(int(top[0]))
             if len(top) > 1 or not by_trust:  # a single flip that fails says nothing of the others' prices
                 trust, fraction = trust / 2.0, fraction / 2.0
-        if failures:
-            self._note(f"clutch search: {len(failures)} re-solve(s) failed (IPOPT {', '.join(sorted(set(failures)))}); "
-                       "those moves were rejected", quiet)
-        if not quiet:
-            print(f"  benchmark NLP: clutch search: {accepted} move(s) accepted, cost {float(best[1]['f']):.3f} g")
+        self._search_summary("clutch search", failures, accepted, best, quiet)
         return best, iterations, t_solve
 
     def solution_gears(self, x: np.ndarray) -> np.ndarray:
