@@ -1,7 +1,7 @@
 # The optimal power-management benchmark as a direct-collocation NLP (paper §8, docs/benchmark.md) at the Table 3
 # start-#1 design: the problem of problems/dp_benchmark.yaml (design, cycle, fidelity, SOC, terminal penalty),
 # with task benchmark instead of dp. Replace the cycle by any CSV file to pose the same problem to both.
-# On the full 2140 s cycle it takes about 1.5-2 h on 2 cores (docs/benchmarks.md); the 300 s part
+# On the full 2140 s cycle it takes about an hour on 2 cores (docs/benchmarks.md); the 300 s part
 # (nlp_benchmark_part.yaml) about 5 min.
 name: nlp_benchmark
 task: benchmark
@@ -33,10 +33,3 @@ solver:
   # into a longer costate-priced clutch search instead (docs/benchmark.md)
   clutch_smoothing: [0.3, 0.1]
   clutch_search_passes: 30
-  # a search re-solve stops after 1000 iterations (its last iterate counts if feasible): one stalled for
-  # 3000 iterations in the run of 2026-12-15 (second stop)
-  clutch_search_max_iter: 1000
-  # then 30 passes of the window search: 30-interval windows whose clutch and strokes are re-chosen at the
-  # costate prices with the window's own SOC use held (the coordinated change single flips do not rank)
-  window_search_passes: 30
-  window_search_length: 30
