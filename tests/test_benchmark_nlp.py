@@ -260,7 +260,7 @@ def test_a_continuation_step_at_its_iteration_limit_hands_on_only_a_feasible_ite
     assert nlp._violation({"x": feasible, "g": g_fun(feasible, [1.0, 0.0])}, lbx, ubx) <= FEASIBLE_AT_LIMIT
     assert nlp._violation({"x": infeasible, "g": g_fun(infeasible, [1.0, 0.0])}, lbx, ubx) > 1e-3
     for x, accepted in ((feasible, True), (infeasible, False)):
-        nlp._solver = lambda x=x: AtLimit(x)
+        nlp._solver = lambda limit, x=x: AtLimit(x)
         with pytest.raises(SolverFailure, match="Maximum_Iterations_Exceeded after 7 iterations"):
             nlp._run(x, lbx, ubx, "step", True)
         if accepted:
@@ -391,17 +391,18 @@ def test_failed_solves_are_noted_and_timed(truck, launch_cycle):
     assert sol.solve_seconds >= nlp.failed_seconds
 
 
-def test_one_ipopt_instance_serves_every_iteration_limit(truck, launch_cycle):
-    """The iteration limit is set per solve (IPOPT's iteration callback), not by a new instance: a solve cut at
-    3 iterations reports IPOPT's iteration-limit status after exactly 3, and the same instance then solves the
-    problem to optimality."""
+def test_each_iteration_limit_has_its_own_ipopt_instance_built_once(truck, launch_cycle):
+    """The limit is IPOPT's own max_iter (an iteration callback's stop came one iterate early where IPOPT enters
+    its restoration phase): a solve cut at 3 iterations reports IPOPT's iteration-limit status after exactly 3,
+    its instance is kept for the next solve with that limit, and the problem's own limit solves it."""
     nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3)
     lbx, ubx = nlp.bounds()
-    first = nlp._solver()
+    assert list(nlp._ipopts) == [nlp.options.max_iter]  # built with the problem
     with pytest.raises(SolverFailure, match="Maximum_Iterations_Exceeded after 3 iterations"):
         nlp._run(nlp.initial_guess(), lbx, ubx, "cut", True, max_iter=3)
+    cut = nlp._solver(3)
+    assert nlp._solver(3) is cut and sorted(nlp._ipopts) == [3, nlp.options.max_iter]
     sol, stats, _ = nlp._run(nlp.initial_guess(), lbx, ubx, "whole", True)
-    assert nlp._solver() is first
     assert stats["return_status"] in SUCCESS and stats["iter_count"] > 3
 
 

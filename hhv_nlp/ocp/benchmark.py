@@ -90,7 +90,7 @@ from hhv_nlp.models import gas
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import transmit
 from hhv_nlp.models.powertrain import Truck
-from hhv_nlp.ocp.ipopt import SUCCESS, IterationLimit, SolverFailure, ipopt_options, output
+from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure, ipopt_options, output
 from hhv_nlp.ocp.transcription import METHODS, interval_defect
 from hhv_nlp.simulate import best_gear, engine_points_all_gears, gear_feasibility
 
@@ -443,15 +443,12 @@ class BenchmarkNLP:
         integer_mode = ca.substitute(fuel, ca.vertcat(eps, smooth), ca.DM([1.0, 0.0]))
         self.fuel_fun = ca.Function("fuel", [self._X], [integer_mode])
         self._nlp = {"x": self._X, "p": ca.vertcat(eps, smooth), "f": J, "g": g}
-        # one IPOPT instance for every solve (quiet or printing, any iteration limit): creating one derives the
-        # Jacobian and Hessian again, about 30 s on the duty cycle
-        self._limit = IterationLimit(self._X.shape[0], g.shape[0], 2)
-        o = self.options
-        extra = {} if o.acceptable_tol is None else {
-            "acceptable_tol": o.acceptable_tol, "acceptable_obj_change_tol": o.acceptable_obj_change_tol,
-            "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 15}
-        self._ipopt = ca.nlpsol("benchmark", "ipopt", self._nlp,
-                                {**ipopt_options(False, o.max_iter, o.tol, extra), "iteration_callback": self._limit})
+        # one IPOPT instance per iteration limit, quiet or printing (output()): creating one derives the Jacobian
+        # and Hessian again, about 30 s on the duty cycle. The limit is IPOPT's own max_iter, not an iteration
+        # callback: IPOPT calls that callback more often than it counts iterations (around its restoration
+        # phase), so a callback's stop came one iterate early and changed every later step of the full-cycle runs
+        self._ipopts: dict[int, ca.Function] = {}
+        self._solver(self.options.max_iter)
         self.lbg = np.concatenate([np.zeros(self.n_eq * N), np.full(self.n_ineq * N, -np.inf)])
         self.ubg = np.zeros((self.n_eq + self.n_ineq) * N)
 
@@ -576,9 +573,16 @@ class BenchmarkNLP:
         return self._join(S, Z)
 
     # ------------------------------------------------------------------ solving
-    def _solver(self):
-        """The IPOPT instance (built with the problem)."""
-        return self._ipopt
+    def _solver(self, max_iter: int):
+        """The IPOPT instance stopping after ``max_iter`` iterations (built on first use, then kept)."""
+        if max_iter not in self._ipopts:
+            o = self.options
+            extra = {} if o.acceptable_tol is None else {
+                "acceptable_tol": o.acceptable_tol, "acceptable_obj_change_tol": o.acceptable_obj_change_tol,
+                "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 15}
+            self._ipopts[max_iter] = ca.nlpsol("benchmark", "ipopt", self._nlp,
+                                               ipopt_options(False, max_iter, o.tol, extra))
+        return self._ipopts[max_iter]
 
     def _run(self, x0, lbx, ubx, what: str, quiet: bool, eps: float | None = None, max_iter: int | None = None,
              feasible_at_limit: bool = False):
@@ -586,19 +590,17 @@ class BenchmarkNLP:
         iterate that meets every constraint to FEASIBLE_AT_LIMIT when the iteration limit ``max_iter`` (at most
         the option's) is reached is returned, recorded in ``notes``: for the continuation steps, which only prepare
         the rounding, and the search's re-solves, where such an iterate is a feasible integer solution."""
-        solver = self._solver()
+        limit = min(max_iter or self.options.max_iter, self.options.max_iter)
+        solver = self._solver(limit)
         if not quiet:
             print(f"  benchmark NLP: {what}")
         args = dict(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg,
                     p=[1.0, 0.0] if eps is None else [eps, 1.0])
         t0 = time.perf_counter()
-        self._limit.start(min(max_iter or self.options.max_iter, self.options.max_iter))
         with output(quiet):
             sol = solver(**args)
         stats = dict(solver.stats())
-        status = stats["return_status"] = self._limit.status(stats.get("return_status", "unknown"))
-        if self._limit.stopped and not quiet:  # IPOPT printed "stopping ... as requested by user"
-            print(f"  benchmark NLP: {what}: that stop is this solve's iteration limit ({self._limit.limit})")
+        status = stats.get("return_status", "unknown")
         if status not in SUCCESS:
             viol = self._violation(sol, lbx, ubx)
             if not (feasible_at_limit and status == "Maximum_Iterations_Exceeded" and viol <= FEASIBLE_AT_LIMIT):

@@ -74,51 +74,6 @@ def solve_opti(opti: ca.Opti, what: str, quiet: bool = True, max_iter: int = 300
     return sol, stats
 
 
-class IterationLimit(ca.Callback):
-    """IPOPT iteration callback that stops a solve after ``limit`` iterations, set per solve with :meth:`start`.
-
-    An IPOPT instance's options are fixed when it is created, and creating one derives the NLP's Jacobian and
-    Hessian again (about 30 s on the 2140 s duty cycle); with this callback one instance serves solves with
-    different iteration limits. A stop it asks for ends with IPOPT status ``User_Requested_Stop``;
-    :meth:`status` reports that as ``Maximum_Iterations_Exceeded``."""
-
-    def __init__(self, n_x: int, n_g: int, n_p: int):
-        ca.Callback.__init__(self)
-        self._shapes = {"x": n_x, "f": 1, "g": n_g, "lam_x": n_x, "lam_g": n_g, "lam_p": n_p}
-        self.limit, self.count, self.stopped = 0, 0, False
-        self.construct("iteration_limit", {})
-
-    def start(self, limit: int) -> None:
-        """Arm the callback for one solve of at most ``limit`` iterations."""
-        self.limit, self.count, self.stopped = int(limit), 0, False
-
-    def status(self, ipopt_status: str) -> str:
-        """IPOPT's status of the last solve, with this callback's stop reported as the iteration limit."""
-        return "Maximum_Iterations_Exceeded" if self.stopped and ipopt_status == "User_Requested_Stop" \
-            else ipopt_status
-
-    def get_n_in(self) -> int:
-        return ca.nlpsol_n_out()
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_name_in(self, i: int) -> str:
-        return ca.nlpsol_out(i)
-
-    def get_name_out(self, i: int) -> str:
-        return "stop"
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self._shapes[ca.nlpsol_out(i)], 1)
-
-    def eval(self, arg):
-        # called once per iteration, the starting point (iteration 0) included
-        self.count += 1
-        self.stopped = self.count > self.limit
-        return [1.0 if self.stopped else 0.0]
-
-
 @contextlib.contextmanager
 def output(quiet: bool):
     """Context in which IPOPT prints its iteration lines, or (``quiet``) prints nothing: CasADi routes IPOPT's
