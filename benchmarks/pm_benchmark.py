@@ -208,17 +208,21 @@ def main() -> None:
                     help="re-solves of the NLP's window search after the clutch search (solver.window_search_passes)")
     ap.add_argument("--window-length", type=int, default=BenchmarkOptions.window_search_length,
                     help="intervals per window of the window search (solver.window_search_length)")
+    ap.add_argument("--clutch-smoothing", type=float, nargs="+", default=list(BenchmarkOptions.clutch_smoothing),
+                    help="the NLP's clutch continuation steps (solver.clutch_smoothing; the full-cycle files: 0.3 0.1)")
     args = ap.parse_args()
     if args.what == "agreement":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
         search = dict(clutch_search_passes=args.search_passes, clutch_search_moves=args.search_moves,
                       clutch_search_max_iter=args.search_max_iter, warm_start=args.warm_start,
-                      window_search_passes=args.window_passes, window_search_length=args.window_length)
+                      window_search_passes=args.window_passes, window_search_length=args.window_length,
+                      clutch_smoothing=tuple(args.clutch_smoothing))
         opts = BenchmarkOptions(**search) if args.acceptable_tol is None else BenchmarkOptions(
             acceptable_tol=args.acceptable_tol, max_iter=5000, **search)
         print(f"engine map: {args.engine_map}; clutch search: {args.search_passes} passes, {args.search_moves} moves, "
               f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations; window search: "
-              f"{args.window_passes} passes of {args.window_length} intervals; warm start {args.warm_start}")
+              f"{args.window_passes} passes of {args.window_length} intervals; clutch continuation "
+              f"{args.clutch_smoothing}; warm start {args.warm_start}")
         agreement(args.fidelity, args.cycles, args.full, opts, args.engine_map, args.dp_torque_points,
                   args.dp_stroke_points)
     elif args.what == "short":
