@@ -392,8 +392,8 @@ def test_failed_solves_are_noted_and_timed(truck, launch_cycle):
 
 
 def test_each_iteration_limit_has_its_own_ipopt_instance_built_once(truck, launch_cycle):
-    """The limit is IPOPT's own max_iter (an iteration callback's stop came one iterate early where IPOPT enters
-    its restoration phase): a solve cut at 3 iterations reports IPOPT's iteration-limit status after exactly 3,
+    """The limit is IPOPT's own max_iter (an iteration callback's stop came one iterate early around IPOPT's
+    restoration phase): a solve cut at 3 iterations reports IPOPT's iteration-limit status after exactly 3,
     its instance is kept for the next solve with that limit, and the problem's own limit solves it."""
     nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3)
     lbx, ubx = nlp.bounds()
