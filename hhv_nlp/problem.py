@@ -353,6 +353,7 @@ BENCHMARK_SPEC = {
     "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
     "relaxed_only": Field("bool", False),
     "warm_start": Field("str", "none"),  # none | rules | a results folder (checked in load_problem)
+    "relaxed_retry": Field("str", "rules", choices=("rules", "none")),
     "search_from": Field("str", "none"),  # none | a results folder whose gears and clutch start the search
 }
 GRADEABILITY_SPEC = {

@@ -381,6 +381,29 @@ def test_window_search_lowers_the_short_cycle_to_the_dp(truck, solved):
     assert set(np.unique(nlp_w.engaged)) <= {0.0, 1.0} and np.all(nlp_w.x[nlp_w.engaged == 0] == 0)
 
 
+def test_a_relaxed_solve_failing_from_its_start_is_solved_again_from_the_rules(truck, launch_cycle):
+    """A start IPOPT cannot evaluate (not a number) fails with Invalid_Number_Detected; with the default
+    relaxed_retry the relaxed solve is done again from the rules' simulation, noted, and the result is the
+    rules-start run's; with relaxed_retry none the failure is reported."""
+    def nlp_with_bad_start(retry):
+        nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
+                           BenchmarkOptions(clutch_search_passes=0, relaxed_retry=retry))
+        bad = np.full_like(nlp.initial_guess(), np.nan)
+        nlp.warm_start_guess = lambda: bad
+        return nlp
+
+    retried = nlp_with_bad_start("rules")
+    sol = retried.solve()
+    assert any("relaxed solve from the default start: IPOPT Invalid_Number_Detected" in n for n in sol.notes)
+    rules = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
+                         BenchmarkOptions(clutch_search_passes=0, warm_start="rules")).solve()
+    assert sol.relaxed_cost == pytest.approx(rules.relaxed_cost, rel=1e-9)
+    assert sol.total_cost == pytest.approx(rules.total_cost, rel=1e-9)
+    assert retried.failed_seconds > 0.0  # the failed attempt is counted in the solve time
+    with pytest.raises(SolverFailure, match="Invalid_Number_Detected"):
+        nlp_with_bad_start("none").solve()
+
+
 def test_failed_solves_are_noted_and_timed(truck, launch_cycle):
     """A continuation step cut off at 2 iterations fails: the run goes on, notes it, and counts its time."""
     nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,

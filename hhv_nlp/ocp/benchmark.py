@@ -24,7 +24,9 @@ a locked gear, above high idle, or over full load with its own inertia and acces
 Integer decisions, in six steps:
 
 1. relaxed: gears and clutch continuous. It is the per-interval convex hull of the integer problem (time sharing
-   inside an interval), so its cost is a lower bound, reported as ``relaxed_cost_g`` (up to local optimality);
+   inside an interval), so its cost is a lower bound, reported as ``relaxed_cost_g`` (up to local optimality).
+   If it fails from a start other than the rules' in a way a start can cause (RETRY_STATUSES), it is solved
+   again from the baseline rules' simulation (``relaxed_retry: rules``, the default; noted);
 2. clutch continuation: the losses weighted by |x| / (|x| + eps) instead of the clutch variable, eps = 0.3, 0.1,
    0.03, 0.01 (``clutch_smoothing``). The relaxation prices a clutch engaged a fraction of the interval at that
    fraction of its losses and spreads thin strokes over many intervals; the continuation turns the fixed cost of
@@ -99,6 +101,9 @@ FEASIBLE_AT_LIMIT = 1e-6  # constraint violation up to which a continuation step
 I_XP, I_XM, I_E, I_TPM, I_B = range(5)
 SEARCH_MOVES = ("trust", "gain")  # how a clutch-search move picks its flips
 WINDOW_BUDGET_MISS = 0.01  # a window move whose choice misses the window's SOC use by more [-] is not tried
+# statuses of a relaxed solve that a different start can cure (not Infeasible_Problem_Detected: the problem's own)
+RETRY_STATUSES = ("Restoration_Failed", "Maximum_Iterations_Exceeded", "Error_In_Step_Computation",
+                  "Invalid_Number_Detected", "Search_Direction_Becomes_Too_Small")
 TRUST_GROWTH = 4.0  # the clutch search's trust radius grows up to this multiple of clutch_search_trust
 P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE = range(8)
 
@@ -121,6 +126,9 @@ class BenchmarkOptions:
     # the integer problem solved with that result's gears and clutch and the clutch search started from there
     # (to go on with a search; the relaxed bound is then not computed)
     search_from: str = "none"
+    # rules | none: a relaxed solve that fails from a start other than the rules' is solved again from the baseline
+    # rules' simulation (the failure noted)
+    relaxed_retry: str = "rules"
     continuation_max_iter: int = 1500  # a continuation step that needs more is abandoned (rounding goes on)
     # a clutch-search re-solve stops here (None: max_iter); its last iterate counts if it meets every constraint
     # to FEASIBLE_AT_LIMIT (a feasible integer solution, possibly not yet optimal for its pattern), else the move
@@ -645,9 +653,7 @@ class BenchmarkNLP:
             return self._search_from(read_warm_start(self.options.search_from, self.cycle.n_intervals, self.nx == 2),
                                      quiet)
         lbx, ubx = self.bounds()
-        if x0 is None:
-            x0 = self.warm_start_guess()
-        sol, stats, t_solve = self._run(x0, lbx, ubx, "relaxed gears and clutch", quiet)
+        sol, stats, t_solve = self._relaxed(x0, lbx, ubx, quiet)
         iterations = int(stats.get("iter_count", 0))
         x = np.asarray(sol["x"]).ravel()
         relaxed_cost = float(sol["f"])
@@ -682,6 +688,23 @@ class BenchmarkNLP:
             status = stats.get("return_status", "unknown")
         return self._solution(x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve + self.failed_seconds,
                               status)
+
+    def _relaxed(self, x0: np.ndarray | None, lbx, ubx, quiet: bool):
+        """Step 1 from ``x0`` (None: the ``warm_start`` guess). If it fails in a way a start can cause and the start
+        was not the rules' (option ``relaxed_retry: rules``), it is solved again from the baseline rules'
+        simulation and the failure noted: on three whole public cycles the default start ends in restoration
+        failure or at the iteration limit where the rules start converges (docs/benchmark.md)."""
+        start = "given" if x0 is not None else {"none": "default"}.get(self.options.warm_start,
+                                                                         self.options.warm_start)
+        try:
+            return self._run(self.warm_start_guess() if x0 is None else x0, lbx, ubx, "relaxed gears and clutch",
+                             quiet)
+        except SolverFailure as err:
+            if self.options.relaxed_retry != "rules" or start == "rules" or err.status not in RETRY_STATUSES:
+                raise
+            self._note(f"relaxed solve from the {start} start: IPOPT {err.status} after {err.iterations} "
+                       "iterations; solved again from the baseline rules' simulation", quiet)
+        return self._run(self.rules_guess(), lbx, ubx, "relaxed gears and clutch, from the rules start", quiet)
 
     def integers_of(self, ts) -> tuple[np.ndarray, np.ndarray]:
         """(gears, clutch) of a hybrid result's time series on this cycle: its gear where moving, the clutch engaged
