@@ -1,8 +1,8 @@
 # The optimal power-management benchmark as a direct-collocation NLP (paper §8, docs/benchmark.md) at the Table 3
 # start-#1 design: the problem of problems/dp_benchmark.yaml (design, cycle, fidelity, SOC, terminal penalty),
 # with task benchmark instead of dp. Replace the cycle by any CSV file to pose the same problem to both.
-# On the full 2140 s cycle it takes about an hour on 2 cores (docs/benchmarks.md); the 300 s part
-# (nlp_benchmark_part.yaml) about 5 min.
+# On the full 2140 s cycle it takes about two hours on 2 cores (docs/benchmarks.md); the 300 s part
+# (nlp_benchmark_part.yaml) about 6 min.
 name: nlp_benchmark
 task: benchmark
 powertrain: hybrid
@@ -33,3 +33,9 @@ solver:
   # into a longer costate-priced clutch search instead (docs/benchmark.md)
   clutch_smoothing: [0.3, 0.1]
   clutch_search_passes: 30
+  # each search re-solve capped at 1000 iterations (its last iterate kept if feasible), then the window search:
+  # 30-interval windows whose clutch and strokes are re-chosen at the costate prices with the window's SOC use
+  # held (docs/benchmark.md, "Window search")
+  clutch_search_max_iter: 1000
+  window_search_passes: 40
+  window_search_length: 30
