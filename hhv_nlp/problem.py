@@ -18,7 +18,7 @@ from hhv_nlp.cycles import BUILTIN_CYCLES, Cycle, CycleError, load_cycle
 from hhv_nlp.data import data_path
 from hhv_nlp.models.accumulator import FIDELITIES
 from hhv_nlp.models.engine import MAP_FITS
-from hhv_nlp.ocp.benchmark import SEARCH_MOVES, read_warm_start
+from hhv_nlp.ocp.benchmark import RELAXED_RETRIES, SEARCH_MOVES, read_warm_start
 from hhv_nlp.schema import REQUIRED, Field, ProblemError, validate
 
 # Table 1 of the paper: design variables and their bounds.
@@ -353,7 +353,7 @@ BENCHMARK_SPEC = {
     "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
     "relaxed_only": Field("bool", False),
     "warm_start": Field("str", "none"),  # none | rules | a results folder (checked in load_problem)
-    "relaxed_retry": Field("str", "rules", choices=("rules", "none")),
+    "relaxed_retry": Field("str", "rules", choices=RELAXED_RETRIES),
     "search_from": Field("str", "none"),  # none | a results folder whose gears and clutch start the search
 }
 GRADEABILITY_SPEC = {

@@ -402,6 +402,8 @@ def test_a_relaxed_solve_failing_from_its_start_is_solved_again_from_the_rules(t
     assert retried.failed_seconds > 0.0  # the failed attempt is counted in the solve time
     with pytest.raises(SolverFailure, match="Invalid_Number_Detected"):
         nlp_with_bad_start("none").solve()
+    with pytest.raises(ValueError, match="unknown relaxed_retry 'rule'"):  # a typo must not turn the retry off
+        BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, BenchmarkOptions(relaxed_retry="rule"))
 
 
 def test_failed_solves_are_noted_and_timed(truck, launch_cycle):

@@ -100,6 +100,7 @@ KNM = 1e3  # torque scale of the decision variables [N m]
 FEASIBLE_AT_LIMIT = 1e-6  # constraint violation up to which a continuation step's last iterate is used
 I_XP, I_XM, I_E, I_TPM, I_B = range(5)
 SEARCH_MOVES = ("trust", "gain")  # how a clutch-search move picks its flips
+RELAXED_RETRIES = ("rules", "none")  # option relaxed_retry: solve a failed relaxed solve again from the rules, or not
 WINDOW_BUDGET_MISS = 0.01  # a window move whose choice misses the window's SOC use by more [-] is not tried
 # statuses of a relaxed solve that a different start can cure (not Infeasible_Problem_Detected: the problem's own)
 RETRY_STATUSES = ("Restoration_Failed", "Maximum_Iterations_Exceeded", "Error_In_Step_Computation",
@@ -288,6 +289,8 @@ class BenchmarkNLP:
         if options.clutch_search_moves not in SEARCH_MOVES:
             raise ValueError(f"unknown clutch_search_moves {options.clutch_search_moves!r}; expected one of "
                              f"{SEARCH_MOVES}")
+        if options.relaxed_retry not in RELAXED_RETRIES:
+            raise ValueError(f"unknown relaxed_retry {options.relaxed_retry!r}; expected one of {RELAXED_RETRIES}")
         if options.transcription not in METHODS:
             raise ValueError(f"unknown transcription {options.transcription!r}; expected one of {METHODS}")
         if fidelity not in acc.FIDELITIES:
