@@ -381,6 +381,32 @@ def test_window_search_lowers_the_short_cycle_to_the_dp(truck, solved):
     assert set(np.unique(nlp_w.engaged)) <= {0.0, 1.0} and np.all(nlp_w.x[nlp_w.engaged == 0] == 0)
 
 
+def test_a_failed_window_re_solve_is_tried_again_without_the_strokes(truck, launch_cycle, solved):
+    """The first window re-solve fails (made to, by IPOPT's own iteration limit of one iteration): the same move
+    is re-solved from the guess without the window's strokes, with the same gears and clutch, and noted; the cost
+    never rises above the clutch search's."""
+    opts = BenchmarkOptions(window_search_passes=3, window_search_length=20)
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, opts)
+    calls = []
+    run = nlp._run
+
+    def spy(x0, lbx, ubx, what, quiet, eps=None, max_iter=None, feasible_at_limit=False):
+        calls.append((what, lbx.copy(), ubx.copy(), x0.copy()))
+        if what.startswith("window search") and len([c for c in calls if c[0].startswith("window")]) == 1:
+            max_iter, feasible_at_limit = 1, False  # fails with Maximum_Iterations_Exceeded
+        return run(x0, lbx, ubx, what, quiet, eps, max_iter, feasible_at_limit)
+
+    nlp._run = spy
+    sol = nlp.solve()
+    window = [c for c in calls if c[0].startswith("window search")]
+    assert len(window) >= 2 and window[1][0] == window[0][0] + ", again from the guess without its strokes"
+    assert np.array_equal(window[0][1], window[1][1]) and np.array_equal(window[0][2], window[1][2])
+    assert not np.array_equal(window[0][3], window[1][3])  # the strokes were set in the first guess only
+    assert any("solved again without them" in n and "Maximum_Iterations_Exceeded" in n for n in sol.notes)
+    assert sol.total_cost <= solved[1].total_cost + 1e-6  # the same run without the window search
+    assert set(np.unique(sol.engaged)) <= {0.0, 1.0}
+
+
 def test_a_relaxed_solve_failing_from_its_start_is_solved_again_from_the_rules(truck, launch_cycle):
     """A start IPOPT cannot evaluate (not a number) fails with Invalid_Number_Detected; with the default
     relaxed_retry the relaxed solve is done again from the rules' simulation, noted, and the result is the

@@ -64,8 +64,9 @@ Integer decisions, in six steps:
    for the window, found by bisection so that the window's summed SOC defect stays what it is
    (:func:`window_reallocation`): the window's own SOC use is moved between its intervals and the states at its
    ends stay near where they were, where the prices hold. The window with the largest priced saving is re-solved
-   (its gears, clutch and, in the guess, strokes set to the choice); a cheaper result is kept and re-priced, a
-   window that does not pay is not tried again. As in step 5 every move is checked by a re-solve.
+   (its gears, clutch and, in the guess, strokes set to the choice; if that re-solve fails, once more from the
+   guess without the strokes); a cheaper result is kept and re-priced, a window that does not pay is not tried
+   again. As in step 5 every move is checked by a re-solve.
 
 With ``search_from`` (a results folder, e.g. an earlier NLP result on the same cycle) steps 1-4 are skipped: the
 integer problem is solved with that result's gears and clutch fixed, from its trajectory, and step 5 goes on
@@ -902,6 +903,7 @@ class BenchmarkNLP:
         starts = range(0, max(N - W, 0) + 1, max(1, W // 3))  # windows overlapping by two thirds
         barred: set[int] = set()  # windows whose move did not pay
         failures: list[str] = []
+        retried: list[str] = []  # statuses of re-solves from the strokes' guess that were tried again
         iterations, t_solve, accepted = 0, 0.0, 0
         moves = None  # the priced window moves of ``best``, computed again only when a move is accepted
         keep = self.needs_pm > 0
@@ -932,11 +934,22 @@ class BenchmarkNLP:
                                                            (k, strokes[k, choice]))
             iterations, t_solve = iterations + n_iter, t_solve + t
             if failed:
+                # the priced strokes set in the guess can start IPOPT where it does not recover (restoration,
+                # local infeasibility); the same integers from the plain projection of ``best`` often solve
+                retried.append(failed)
+                better, n_iter, t, failed = self._resolve_move(best, new_gear, new_engaged,
+                                                               f"{what}, again from the guess without its strokes",
+                                                               quiet)
+                iterations, t_solve = iterations + n_iter, t_solve + t
+            if failed:
                 failures.append(failed)
             if better is not None:
                 best, accepted, moves = better, accepted + 1, None
                 continue
             barred.add(a)
+        if retried:
+            self._note(f"window search: {len(retried)} re-solve(s) from the guess with the window's strokes failed "
+                       f"(IPOPT {', '.join(sorted(set(retried)))}) and were solved again without them", quiet)
         self._search_summary("window search", failures, accepted, best, quiet)
         return best, iterations, t_solve
 
