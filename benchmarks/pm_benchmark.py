@@ -158,6 +158,31 @@ def dp_grids(fidelities: list[str], cycles: list[str] | None, full: bool) -> Non
                       f"{d.total_cost:.2f} | {d.seconds:.1f} |", flush=True)
 
 
+def window_margins(problem: str, result: str, passes: int, margins: list[str]) -> None:
+    """The window search from a stored result (``search_from``; no clutch search) with each of ``margins``
+    (intervals a re-solve frees either side of its window, or ``full``: the whole cycle re-solved): the cost it
+    reaches and its time, from the same integer solve of the result's gears and clutch."""
+    p = load_problem(problem)
+    truck = build_truck(p.vehicle, p.design)
+    soc_f = p.soc_final if p.soc_final is not None else p.soc_initial
+    base = dict(p.solver, search_from=result, clutch_search_passes=0)
+    nlp = BenchmarkNLP(truck, p.cycle, p.accumulator_fidelity, p.soc_initial, soc_f,
+                       BenchmarkOptions(**dict(base, window_search_passes=0)))
+    t0 = time.perf_counter()
+    start = nlp.solve(quiet=True)
+    print(f"| start: {result}'s gears and clutch fixed | | {start.total_cost:.3f} | | {start.iterations} | "
+          f"{time.perf_counter() - t0:.1f} | {start.status} |", flush=True)
+    for m in margins:
+        nlp.options = BenchmarkOptions(**dict(base, window_search_passes=passes,
+                                              window_search_margin=None if m == "full" else int(m)))
+        t0 = time.perf_counter()
+        sol = nlp.solve(quiet=True)
+        t = time.perf_counter() - t0 - start.solve_seconds  # the run less its (repeated) start
+        print(f"| window search, margin {m} | {passes} | {sol.total_cost:.3f} | "
+              f"{start.total_cost - sol.total_cost:.3f} | {sol.iterations - start.iterations} | {t:.1f} | "
+              f"{'; '.join(sol.notes) or 'no failures'} |", flush=True)
+
+
 def build_time(problem: str) -> None:
     """Seconds to build a problem file's NLP (SX graph and the IPOPT instance, which derives the Jacobian and
     Hessian), and to create one more IPOPT instance on the same graph: what a second instance, e.g. one per
@@ -180,9 +205,13 @@ def build_time(problem: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case", "dp-grids", "integers", "build"))
+    ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case", "dp-grids", "integers", "build",
+                                           "window-margins"))
     ap.add_argument("--problem", default="problems/nlp_benchmark.yaml", help="integers, build: the NLP's problem file")
-    ap.add_argument("--result", default="results/dp_benchmark", help="integers: the folder whose integers are fixed")
+    ap.add_argument("--result", default="results/dp_benchmark",
+                    help="integers: the folder whose integers are fixed; window-margins: the search's start")
+    ap.add_argument("--margins", nargs="+", default=["30", "full"],
+                    help="window-margins: solver.window_search_margin values to compare (full: null)")
     ap.add_argument("--fidelity", nargs="*", default=["adiabatic", "thermal"])
     ap.add_argument("--case", nargs=3, default=None)
     ap.add_argument("--cycles", nargs="*", default=None, choices=list(WINDOWS),
@@ -240,6 +269,11 @@ def main() -> None:
         fixed_integers(args.problem, args.result)
     elif args.what == "dp-grids":
         dp_grids(args.fidelity, args.cycles, args.full)
+    elif args.what == "window-margins":
+        print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
+        print("| run | passes | cost [g] | saving [g] | iterations | solve [s] | notes |")
+        print("|---|---|---|---|---|---|---|")
+        window_margins(args.problem, args.result, args.window_passes or 10, args.margins)
     elif args.what == "build":
         print("| problem | intervals | variables | build [s] | one more IPOPT instance [s] |")
         print("|---|---|---|---|---|")

@@ -349,6 +349,7 @@ BENCHMARK_SPEC = {
     "clutch_search_fraction": Field("number", 0.25, lo=1e-6, hi=1.0),
     "window_search_passes": Field("int", 0, lo=0, hi=500),
     "window_search_length": Field("int", 30, lo=2),
+    "window_search_margin": Field("int", None, lo=0),  # null: a window re-solve frees the whole cycle
     "acceptable_tol": Field("number", None, lo=1e-12, hi=1e3),
     "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
     "relaxed_only": Field("bool", False),

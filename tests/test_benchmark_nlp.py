@@ -390,11 +390,11 @@ def test_a_failed_window_re_solve_is_tried_again_without_the_strokes(truck, laun
     calls = []
     run = nlp._run
 
-    def spy(x0, lbx, ubx, what, quiet, eps=None, max_iter=None, feasible_at_limit=False):
+    def spy(x0, lbx, ubx, what, quiet, eps=None, max_iter=None, feasible_at_limit=False, **rows):
         calls.append((what, lbx.copy(), ubx.copy(), x0.copy()))
         if what.startswith("window search") and len([c for c in calls if c[0].startswith("window")]) == 1:
             max_iter, feasible_at_limit = 1, False  # fails with Maximum_Iterations_Exceeded
-        return run(x0, lbx, ubx, what, quiet, eps, max_iter, feasible_at_limit)
+        return run(x0, lbx, ubx, what, quiet, eps, max_iter, feasible_at_limit, **rows)
 
     nlp._run = spy
     sol = nlp.solve()
@@ -405,6 +405,40 @@ def test_a_failed_window_re_solve_is_tried_again_without_the_strokes(truck, laun
     assert any("solved again without them" in n and "Maximum_Iterations_Exceeded" in n for n in sol.notes)
     assert sol.total_cost <= solved[1].total_cost + 1e-6  # the same run without the window search
     assert set(np.unique(sol.engaged)) <= {0.0, 1.0}
+
+
+def test_a_local_window_re_solve_holds_the_rest_and_stays_feasible(truck, launch_cycle, solved):
+    """With window_search_margin every window re-solve frees only its window and that many intervals either side:
+    the rest is held exactly at the best solution (its variables fixed, its constraints released), and every
+    re-solved point still meets all of the whole problem's constraints, so its cost is the whole cycle's. The
+    search never ends above the clutch search's result."""
+    N = launch_cycle.n_intervals
+    opts = BenchmarkOptions(window_search_passes=20, window_search_length=20, window_search_margin=5)
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, opts)
+    local = []
+    run = nlp._run
+
+    def spy(x0, lbx, ubx, what, quiet, eps=None, max_iter=None, feasible_at_limit=False, lbg=None, ubg=None):
+        sol, stats, t = run(x0, lbx, ubx, what, quiet, eps, max_iter, feasible_at_limit, lbg, ubg)
+        if what.startswith("window search"):
+            local.append((x0.copy(), lbx.copy(), ubx.copy(), lbg, np.asarray(sol["x"]).ravel()))
+        return sol, stats, t
+
+    nlp._run = spy
+    sol = nlp.solve()
+    assert local, "the window search re-solved nothing"
+    for x0, lbx, ubx, lbg, x in local:
+        held = lbx == ubx
+        S_held, Z_held = nlp._split(held)
+        free_intervals = ~Z_held.all(axis=0)
+        assert 0 < free_intervals.sum() <= 20 + 2 * 5  # the window and its margins, nothing more
+        assert np.array_equal(x[held], x0[held])  # the held part did not move
+        assert np.isinf(lbg).sum() > 0  # the held intervals' equalities were released ...
+        eq, ineq = nlp.residuals(x)
+        assert np.max(np.abs(eq)) < 1e-6 and np.max(ineq) < 1e-6  # ... and still hold, as all the others
+    assert sol.total_cost <= solved[1].total_cost + 1e-6  # the same run without the window search
+    assert set(np.unique(sol.engaged)) <= {0.0, 1.0} and np.all(sol.x[sol.engaged == 0] == 0)
+    assert sol.soc[-1] == pytest.approx(0.3, abs=2e-3) and len(sol.soc) == N + 1
 
 
 def test_a_relaxed_solve_failing_from_its_start_is_solved_again_from_the_rules(truck, launch_cycle):
@@ -466,9 +500,9 @@ def test_clutch_search_re_solves_are_capped_and_may_hand_on_a_feasible_iterate(t
     calls = []
     run = nlp._run
 
-    def spy(x0, lbx, ubx, what, quiet, eps=None, max_iter=None, feasible_at_limit=False):
+    def spy(x0, lbx, ubx, what, quiet, eps=None, max_iter=None, feasible_at_limit=False, **rows):
         calls.append((what, max_iter, feasible_at_limit))
-        return run(x0, lbx, ubx, what, quiet, eps, max_iter, feasible_at_limit)
+        return run(x0, lbx, ubx, what, quiet, eps, max_iter, feasible_at_limit, **rows)
 
     nlp._run = spy
     sol = nlp.solve()

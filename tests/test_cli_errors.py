@@ -49,6 +49,8 @@ CASES = {
                              ["solver.clutch_search_max_iter", ">= 1"]),
     "window_length_one": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  window_search_length: 1\n",
                           ["solver.window_search_length", ">= 2"]),
+    "window_margin_negative": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  window_search_margin: -1\n",
+                               ["solver.window_search_margin", ">= 0"]),
     "relaxed_retry_unknown": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  relaxed_retry: dp\n",
                               ["solver.relaxed_retry", "rules, none"]),
     "number_as_text": (GOOD + "vehicle_overrides:\n  vehicle.accessory_power_w: 4e3\n", ["write 1.0e+6"]),

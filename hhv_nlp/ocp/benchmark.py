@@ -66,7 +66,10 @@ Integer decisions, in six steps:
    ends stay near where they were, where the prices hold. The window with the largest priced saving is re-solved
    (its gears, clutch and, in the guess, strokes set to the choice; if that re-solve fails, once more from the
    guess without the strokes); a cheaper result is kept and re-priced, a window that does not pay is not tried
-   again. As in step 5 every move is checked by a re-solve.
+   again. As in step 5 every move is checked by a re-solve. With ``window_search_margin`` m the re-solve frees
+   only the window and m intervals either side and holds the rest of the cycle at the best solution
+   (:meth:`BenchmarkNLP._held_outside`): the same problem restricted exactly, so a cheaper local result is a
+   cheaper whole-cycle result, found in fewer iterations.
 
 With ``search_from`` (a results folder, e.g. an earlier NLP result on the same cycle) steps 1-4 are skipped: the
 integer problem is solved with that result's gears and clutch fixed, from its trajectory, and step 5 goes on
@@ -148,6 +151,9 @@ class BenchmarkOptions:
     # re-solves of the window search (step 6, after the clutch search); 0: off
     window_search_passes: int = 0
     window_search_length: int = 30  # intervals per window of the window search
+    # a window re-solve may change this many intervals either side of the window, everything else held (None: the
+    # whole cycle is re-solved)
+    window_search_margin: int | None = None
 
 
 @dataclass
@@ -597,7 +603,7 @@ class BenchmarkNLP:
         return self._ipopts[max_iter]
 
     def _run(self, x0, lbx, ubx, what: str, quiet: bool, eps: float | None = None, max_iter: int | None = None,
-             feasible_at_limit: bool = False):
+             feasible_at_limit: bool = False, lbg: np.ndarray | None = None, ubg: np.ndarray | None = None):
         """One IPOPT solve from ``x0``; ``eps`` switches the clutch smoothing on. With ``feasible_at_limit`` an
         iterate that meets every constraint to FEASIBLE_AT_LIMIT when the iteration limit ``max_iter`` (at most
         the option's) is reached is returned, recorded in ``notes``: for the continuation steps, which only prepare
@@ -606,7 +612,7 @@ class BenchmarkNLP:
         solver = self._solver(limit)
         if not quiet:
             print(f"  benchmark NLP: {what}")
-        args = dict(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg,
+        args = dict(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg if lbg is None else lbg, ubg=self.ubg if ubg is None else ubg,
                     p=[1.0, 0.0] if eps is None else [eps, 1.0])
         t0 = time.perf_counter()
         with output(quiet):
@@ -865,8 +871,30 @@ class BenchmarkNLP:
                 t_solve += t
         return best, iterations, t_solve
 
+    def _held_outside(self, x_held: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, free: np.ndarray):
+        """Bounds of the problem with every variable outside the intervals ``free`` (bool, (N,)) held at
+        ``x_held``: the controls of the other intervals and every node not between two free intervals (or at the
+        end of a free run that ends the cycle) fixed, the constraints of the other intervals released.
+
+        Returns (lbx, ubx, lbg, ubg, released rows). The held part's constraints only involve held variables, so
+        they stay met at their values and the cost of the held part is a constant: a cheaper solution of this
+        problem is a cheaper solution of the whole one, and IPOPT (fixed variables made parameters) works on the
+        free part's rows only."""
+        N = self.cycle.n_intervals
+        node = np.zeros(N + 1, dtype=bool)
+        node[0] = free[0]  # the initial state has its own bound
+        node[1:N] = free[:-1] & free[1:]
+        node[N] = free[N - 1]
+        lbx, ubx = lbx.copy(), ubx.copy()
+        held = self._join(np.repeat(~node[None, :], self.nx, axis=0), np.repeat(~free[None, :], self.nz, axis=0))
+        lbx[held], ubx[held] = x_held[held], x_held[held]
+        rows = np.concatenate([np.repeat(~free, self.n_eq), np.repeat(~free, self.n_ineq)])
+        lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        lbg[rows], ubg[rows] = -np.inf, np.inf
+        return lbx, ubx, lbg, ubg, rows
+
     def _resolve_move(self, best, gears: np.ndarray, engaged: np.ndarray, what: str, quiet: bool,
-                      strokes: tuple[np.ndarray, np.ndarray] | None = None):
+                      strokes: tuple[np.ndarray, np.ndarray] | None = None, free: np.ndarray | None = None):
         """Re-solve of a search move: the integer problem with ``gears`` and ``engaged`` fixed, from ``best``'s
         solution projected on them (and, given ``strokes`` = (intervals, strokes), those strokes set in the
         guess), stopped after ``clutch_search_max_iter`` iterations, a feasible last iterate counting.
@@ -880,11 +908,20 @@ class BenchmarkNLP:
             Z[I_XP, k], Z[I_XM, k] = np.maximum(x_new, 0.0), np.maximum(-x_new, 0.0)
             x0 = self._join(S, Z)
         lbx, ubx = self.bounds(gears, engaged)
+        lbg = ubg = rows = None
+        if free is not None:
+            lbx, ubx, lbg, ubg, rows = self._held_outside(best[0], lbx, ubx, free)
+            x0 = np.clip(x0, lbx, ubx)
         try:
             sol, stats, t = self._run(x0, lbx, ubx, what, quiet, max_iter=self.options.clutch_search_max_iter,
-                                      feasible_at_limit=True)
+                                      feasible_at_limit=True, lbg=lbg, ubg=ubg)
         except SolverFailure as err:
             return None, 0, 0.0, err.status
+        if rows is not None:
+            # the released rows' multipliers are zero in the local solve; the held part's own (those of
+            # ``best``) still price it, since its variables and the states at its ends did not move
+            lam = np.where(rows, np.asarray(best[1]["lam_g"]).ravel(), np.asarray(sol["lam_g"]).ravel())
+            sol = dict(sol, lam_g=ca.DM(lam))
         better = (np.asarray(sol["x"]).ravel(), sol, stats) if float(sol["f"]) < float(best[1]["f"]) - 1e-6 else None
         return better, int(stats.get("iter_count", 0)), t, None
 
@@ -930,8 +967,12 @@ class BenchmarkNLP:
             new_gear[k] = np.where(self.moving[k], gears_c[k, choice], 0)
             what = (f"window search {n}: intervals {a}-{k[-1]}, {n_flips} clutch flips (saving {saving:.2f} g at "
                     "the window's own SOC use)")
+            free, m = None, self.options.window_search_margin
+            if m is not None:
+                free = np.zeros(N, dtype=bool)
+                free[max(0, a - m):min(N, a + W + m)] = True
             better, n_iter, t, failed = self._resolve_move(best, new_gear, new_engaged, what, quiet,
-                                                           (k, strokes[k, choice]))
+                                                           (k, strokes[k, choice]), free)
             iterations, t_solve = iterations + n_iter, t_solve + t
             if failed:
                 # the priced strokes set in the guess can start IPOPT where it does not recover (restoration,
@@ -939,7 +980,7 @@ class BenchmarkNLP:
                 retried.append(failed)
                 better, n_iter, t, failed = self._resolve_move(best, new_gear, new_engaged,
                                                                f"{what}, again from the guess without its strokes",
-                                                               quiet)
+                                                               quiet, None, free)
                 iterations, t_solve = iterations + n_iter, t_solve + t
             if failed:
                 failures.append(failed)
