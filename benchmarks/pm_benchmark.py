@@ -158,7 +158,7 @@ def dp_grids(fidelities: list[str], cycles: list[str] | None, full: bool) -> Non
                       f"{d.total_cost:.2f} | {d.seconds:.1f} |", flush=True)
 
 
-def window_margins(problem: str, result: str, passes: int, margins: list[str]) -> None:
+def window_margins(problem: str, result: str, passes: int, margins: list[str], max_iter: int | None) -> None:
     """The window search from a stored result (``search_from``; no clutch search) with each of ``margins``
     (intervals a re-solve frees either side of its window, or ``full``: the whole cycle re-solved): the cost it
     reaches and its time, from the same integer solve of the result's gears and clutch."""
@@ -166,6 +166,8 @@ def window_margins(problem: str, result: str, passes: int, margins: list[str]) -
     truck = build_truck(p.vehicle, p.design)
     soc_f = p.soc_final if p.soc_final is not None else p.soc_initial
     base = dict(p.solver, search_from=result, clutch_search_passes=0)
+    if max_iter is not None:
+        base["clutch_search_max_iter"] = max_iter
     nlp = BenchmarkNLP(truck, p.cycle, p.accumulator_fidelity, p.soc_initial, soc_f,
                        BenchmarkOptions(**dict(base, window_search_passes=0)))
     t0 = time.perf_counter()
@@ -273,7 +275,7 @@ def main() -> None:
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
         print("| run | passes | cost [g] | saving [g] | iterations | solve [s] | notes |")
         print("|---|---|---|---|---|---|---|")
-        window_margins(args.problem, args.result, args.window_passes or 10, args.margins)
+        window_margins(args.problem, args.result, args.window_passes or 10, args.margins, args.search_max_iter)
     elif args.what == "build":
         print("| problem | intervals | variables | build [s] | one more IPOPT instance [s] |")
         print("|---|---|---|---|---|")
