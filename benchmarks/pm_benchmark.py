@@ -120,16 +120,24 @@ def dp_case(fidelity: str, soc_points: int, temperature_points: int) -> None:
           f"{sol.fuel_g.sum():.2f} |", flush=True)
 
 
+def problem_nlp(problem: str, **overrides):
+    """(the loaded problem, its benchmark NLP with ``overrides`` of its solver options, seconds to build the NLP)."""
+    p = load_problem(problem)
+    truck = build_truck(p.vehicle, p.design)
+    soc_f = p.soc_final if p.soc_final is not None else p.soc_initial
+    t = time.perf_counter()
+    nlp = BenchmarkNLP(truck, p.cycle, p.accumulator_fidelity, p.soc_initial, soc_f,
+                       BenchmarkOptions(**dict(p.solver, **overrides)))
+    return p, nlp, time.perf_counter() - t
+
+
 def fixed_integers(problem: str, result: str) -> None:
     """The problem's NLP with the gears and clutch of a results folder fixed (e.g. the DP's): is the pattern the
     NLP's search did not find cheaper in the NLP's own model? A diagnostic of the search, not of the model."""
     import json
     from pathlib import Path
 
-    p = load_problem(problem)
-    truck = build_truck(p.vehicle, p.design)
-    soc_f = p.soc_final if p.soc_final is not None else p.soc_initial
-    nlp = BenchmarkNLP(truck, p.cycle, p.accumulator_fidelity, p.soc_initial, soc_f, BenchmarkOptions(**p.solver))
+    p, nlp, _ = problem_nlp(problem)
     ts = read_warm_start(result, p.cycle.n_intervals, p.accumulator_fidelity == "thermal")
     sol = nlp.solve_with_integers(ts, quiet=True)
     stored = json.loads((Path(result) / "summary.json").read_text())
@@ -162,20 +170,16 @@ def window_margins(problem: str, result: str, passes: int, margins: list[str], m
     """The window search from a stored result (``search_from``; no clutch search) with each of ``margins``
     (intervals a re-solve frees either side of its window, or ``full``: the whole cycle re-solved): the cost it
     reaches and its time, from the same integer solve of the result's gears and clutch."""
-    p = load_problem(problem)
-    truck = build_truck(p.vehicle, p.design)
-    soc_f = p.soc_final if p.soc_final is not None else p.soc_initial
-    base = dict(p.solver, search_from=result, clutch_search_passes=0)
+    base = dict(search_from=result, clutch_search_passes=0)
     if max_iter is not None:
         base["clutch_search_max_iter"] = max_iter
-    nlp = BenchmarkNLP(truck, p.cycle, p.accumulator_fidelity, p.soc_initial, soc_f,
-                       BenchmarkOptions(**dict(base, window_search_passes=0)))
+    p, nlp, _ = problem_nlp(problem, window_search_passes=0, **base)
     t0 = time.perf_counter()
     start = nlp.solve(quiet=True)
     print(f"| start: {result}'s gears and clutch fixed | | {start.total_cost:.3f} | | {start.iterations} | "
           f"{time.perf_counter() - t0:.1f} | {start.status} |", flush=True)
     for m in margins:
-        nlp.options = BenchmarkOptions(**dict(base, window_search_passes=passes,
+        nlp.options = BenchmarkOptions(**dict(p.solver, **base, window_search_passes=passes,
                                               window_search_margin=None if m == "full" else int(m)))
         t0 = time.perf_counter()
         sol = nlp.solve(quiet=True)
@@ -193,12 +197,7 @@ def build_time(problem: str) -> None:
 
     from hhv_nlp.ocp.ipopt import ipopt_options
 
-    p = load_problem(problem)
-    truck = build_truck(p.vehicle, p.design)
-    soc_f = p.soc_final if p.soc_final is not None else p.soc_initial
-    t = time.perf_counter()
-    nlp = BenchmarkNLP(truck, p.cycle, p.accumulator_fidelity, p.soc_initial, soc_f, BenchmarkOptions(**p.solver))
-    t_build = time.perf_counter() - t
+    p, nlp, t_build = problem_nlp(problem)
     t = time.perf_counter()
     ca.nlpsol("another", "ipopt", nlp._nlp, ipopt_options(True))
     t_more = time.perf_counter() - t
@@ -236,7 +235,8 @@ def main() -> None:
     ap.add_argument("--search-max-iter", type=int, default=None,
                     help="iteration cap of a clutch-search re-solve (solver.clutch_search_max_iter)")
     ap.add_argument("--window-passes", type=int, default=BenchmarkOptions.window_search_passes,
-                    help="re-solves of the NLP's window search after the clutch search (solver.window_search_passes)")
+                    help="re-solves of the NLP's window search after the clutch search (solver.window_search_passes; "
+                         "window-margins: 10 when 0 or not given)")
     ap.add_argument("--window-length", type=int, default=BenchmarkOptions.window_search_length,
                     help="intervals per window of the window search (solver.window_search_length)")
     ap.add_argument("--clutch-smoothing", type=float, nargs="+", default=list(BenchmarkOptions.clutch_smoothing),
