@@ -122,6 +122,15 @@ class Cycle:
         return Cycle(f"{self.name}[{t[0]:g}-{t[-1]:g} s]", t - t[0], self.speed_mps[keep], self.grade_rad[keep],
                      self.segment[keep])
 
+    def intervals(self, a0: int, a1: int) -> Cycle:
+        """The intervals a0 .. a1 - 1 (nodes a0 .. a1), time restarting at 0; ValueError unless
+        0 <= a0 < a1 <= n_intervals."""
+        if not 0 <= a0 < a1 <= self.n_intervals:
+            raise ValueError(f"expected intervals 0 <= a0 < a1 <= {self.n_intervals}, got {a0}, {a1}")
+        nodes = slice(a0, a1 + 1)
+        return Cycle(f"{self.name}[intervals {a0}-{a1 - 1}]", self.time_s[nodes] - self.time_s[a0],
+                     self.speed_mps[nodes], self.grade_rad[nodes], self.segment[nodes])
+
 
 def load_cycle(spec: str, base_dir: Path | None = None) -> Cycle:
     """Load a built-in cycle by name (see ``BUILTIN_CYCLES``) or a CSV file.

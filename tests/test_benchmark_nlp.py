@@ -402,40 +402,48 @@ def test_a_failed_window_re_solve_is_tried_again_without_the_strokes(truck, laun
     assert len(window) >= 2 and window[1][0] == window[0][0] + ", again from the guess without its strokes"
     assert np.array_equal(window[0][1], window[1][1]) and np.array_equal(window[0][2], window[1][2])
     assert not np.array_equal(window[0][3], window[1][3])  # the strokes were set in the first guess only
-    assert any("solved again without them" in n and "Maximum_Iterations_Exceeded" in n for n in sol.notes)
+    assert any("tried again without them" in n and "Maximum_Iterations_Exceeded" in n for n in sol.notes)
     assert sol.total_cost <= solved[1].total_cost + 1e-6  # the same run without the window search
     assert set(np.unique(sol.engaged)) <= {0.0, 1.0}
 
 
 def test_a_local_window_re_solve_holds_the_rest_and_stays_feasible(truck, launch_cycle, solved):
-    """With window_search_margin every window re-solve frees only its window and that many intervals either side:
-    the rest is held exactly at the best solution (its variables fixed, its constraints released), and every
-    re-solved point still meets all of the whole problem's constraints, so its cost is the whole cycle's. The
-    search never ends above the clutch search's result."""
+    """With window_search_margin every window re-solve frees only its window and that many intervals either side,
+    solved as their own NLP on the sub-cycle between the best solution's states: the rest is exactly the best
+    solution, the merged point meets all of the whole problem's constraints, its cost is the whole cycle's (fuel
+    plus the terminal penalty, by hand), and the sub-cycle's model gives each interval the whole model's fuel.
+    The search never ends above the clutch search's result."""
     N = launch_cycle.n_intervals
     opts = BenchmarkOptions(window_search_passes=20, window_search_length=20, window_search_margin=5)
     nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, opts)
     local = []
-    run = nlp._run
+    solve_locally = nlp._solve_locally
 
-    def spy(x0, lbx, ubx, what, quiet, eps=None, max_iter=None, feasible_at_limit=False, lbg=None, ubg=None):
-        sol, stats, t = run(x0, lbx, ubx, what, quiet, eps, max_iter, feasible_at_limit, lbg, ubg)
-        if what.startswith("window search"):
-            local.append((x0.copy(), lbx.copy(), ubx.copy(), lbg, np.asarray(sol["x"]).ravel()))
+    def spy(best, x0, gears, engaged, free, what, quiet):
+        sol, stats, t = solve_locally(best, x0, gears, engaged, free, what, quiet)
+        local.append((best[0].copy(), free.copy(), np.asarray(sol["x"]).ravel(), float(sol["f"])))
         return sol, stats, t
 
-    nlp._run = spy
+    nlp._solve_locally = spy
     sol = nlp.solve()
     assert local, "the window search re-solved nothing"
-    for x0, lbx, ubx, lbg, x in local:
-        held = lbx == ubx
-        S_held, Z_held = nlp._split(held)
-        free_intervals = ~Z_held.all(axis=0)
-        assert 0 < free_intervals.sum() <= 20 + 2 * 5  # the window and its margins, nothing more
-        assert np.array_equal(x[held], x0[held])  # the held part did not move
-        assert np.isinf(lbg).sum() > 0  # the held intervals' equalities were released ...
+    for x_best, free, x, f in local:
+        k = np.nonzero(free)[0]
+        a0, a1 = int(k[0]), int(k[-1]) + 1
+        assert np.all(np.diff(k) == 1) and 0 < len(k) <= 20 + 2 * 5  # one run: the window and its margins
+        S, Z = nlp._split(x)
+        S_best, Z_best = nlp._split(x_best)
+        inside = np.zeros(N + 1, dtype=bool)
+        inside[a0 + 1:a1 + (a1 == N)] = True  # the final state is free where the run ends the cycle
+        assert np.array_equal(S[:, ~inside], S_best[:, ~inside])  # the states at and beyond its ends held
+        assert np.array_equal(Z[:, ~free], Z_best[:, ~free])  # the other intervals' controls held
         eq, ineq = nlp.residuals(x)
-        assert np.max(np.abs(eq)) < 1e-6 and np.max(ineq) < 1e-6  # ... and still hold, as all the others
+        assert np.max(np.abs(eq)) < 1e-6 and np.max(ineq) < 1e-6  # every constraint of the whole problem
+        fuel = np.asarray(nlp.fuel_fun(x)).ravel()
+        assert f == pytest.approx(fuel.sum() + 1e3 * 50.0 * (S[0, N] - 0.3) ** 2, rel=1e-12)
+        sub = nlp._locals[(a0, a1)]
+        fuel_sub = np.asarray(sub.fuel_fun(sub._join(S[:, a0:a1 + 1], Z[:, a0:a1]))).ravel()
+        assert fuel_sub == pytest.approx(fuel[a0:a1], rel=1e-12, abs=1e-12)
     assert sol.total_cost <= solved[1].total_cost + 1e-6  # the same run without the window search
     assert set(np.unique(sol.engaged)) <= {0.0, 1.0} and np.all(sol.x[sol.engaged == 0] == 0)
     assert sol.soc[-1] == pytest.approx(0.3, abs=2e-3) and len(sol.soc) == N + 1

@@ -78,3 +78,18 @@ def test_two_launches_cycle_is_what_it_says():
     assert c.n_intervals == 77 and c.speed_mps.max() == 12.0
     assert np.isclose(c.accel.max(), 0.8) and np.isclose(c.accel.min(), -1.0)
     assert np.isclose(np.sum(c.v_mean * c.dt), 2 * (90.0 + 96.0 + 72.0))
+
+
+def test_a_run_of_intervals_keeps_each_interval_as_it_was(fmtv_cycle):
+    """Cycle.intervals(a0, a1) is intervals a0 .. a1 - 1 with their own durations, speeds, accelerations, grades
+    and segments (time restarting at 0); an empty or out-of-range run is refused."""
+    sub = fmtv_cycle.intervals(100, 130)
+    assert sub.n_intervals == 30 and sub.time_s[0] == 0.0
+    for name in ("dt", "v_mean", "accel", "grade_mean", "segment_interval"):
+        assert np.array_equal(getattr(sub, name), getattr(fmtv_cycle, name)[100:130]), name
+    assert sub.duration_s == pytest.approx(fmtv_cycle.time_s[130] - fmtv_cycle.time_s[100])
+    last = fmtv_cycle.intervals(fmtv_cycle.n_intervals - 1, fmtv_cycle.n_intervals)
+    assert last.speed_mps[-1] == fmtv_cycle.speed_mps[-1]
+    for a0, a1 in ((5, 5), (-1, 3), (0, fmtv_cycle.n_intervals + 1)):
+        with pytest.raises(ValueError, match="expected intervals"):
+            fmtv_cycle.intervals(a0, a1)

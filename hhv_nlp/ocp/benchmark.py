@@ -67,9 +67,10 @@ Integer decisions, in six steps:
    (its gears, clutch and, in the guess, strokes set to the choice; if that re-solve fails, once more from the
    guess without the strokes); a cheaper result is kept and re-priced, a window that does not pay is not tried
    again. As in step 5 every move is checked by a re-solve. With ``window_search_margin`` m the re-solve frees
-   only the window and m intervals either side and holds the rest of the cycle at the best solution
-   (:meth:`BenchmarkNLP._held_outside`): the same problem restricted exactly, so a cheaper local result is a
-   cheaper whole-cycle result, found in fewer iterations.
+   only the window and m intervals either side and holds the rest of the cycle at the best solution: those
+   intervals are solved as their own NLP on the sub-cycle, between the best solution's states at its ends
+   (:meth:`BenchmarkNLP._solve_locally`). It is the whole problem restricted exactly, so a cheaper local result
+   is a cheaper whole-cycle result, and its iterations cost what the window's size does, not the cycle's.
 
 With ``search_from`` (a results folder, e.g. an earlier NLP result on the same cycle) steps 1-4 are skipped: the
 integer problem is solved with that result's gears and clutch fixed, from its trajectory, and step 5 goes on
@@ -83,7 +84,7 @@ Hermite-Simpson. Cost: fuel + alpha (SOC_N - SOC_f)^2, or a hard final window, a
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import casadi as ca
@@ -110,6 +111,7 @@ WINDOW_BUDGET_MISS = 0.01  # a window move whose choice misses the window's SOC 
 RETRY_STATUSES = ("Restoration_Failed", "Maximum_Iterations_Exceeded", "Error_In_Step_Computation",
                   "Invalid_Number_Detected", "Search_Direction_Becomes_Too_Small")
 TRUST_GROWTH = 4.0  # the clutch search's trust radius grows up to this multiple of clutch_search_trust
+LOCAL_PROBLEMS = 8  # window re-solves with a margin: this many sub-cycle NLPs are kept for reuse
 P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE = range(8)
 
 
@@ -292,7 +294,7 @@ class BenchmarkNLP:
 
     def __init__(self, truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
                  soc_final: float | None = None, options: BenchmarkOptions = BenchmarkOptions(),
-                 gas_temperature_initial_k: float | None = None):
+                 gas_temperature_initial_k: float | None = None, final_state: np.ndarray | None = None):
         if options.clutch_search_moves not in SEARCH_MOVES:
             raise ValueError(f"unknown clutch_search_moves {options.clutch_search_moves!r}; expected one of "
                              f"{SEARCH_MOVES}")
@@ -308,6 +310,10 @@ class BenchmarkNLP:
         self.soc_final = soc_initial if soc_final is None else soc_final
         T_amb = truck.thermal.ambient_temperature_k
         self.theta_initial = 1.0 if gas_temperature_initial_k is None else gas_temperature_initial_k / T_amb
+        # the node state at the end fixed instead of the terminal condition: a window's NLP between the states of
+        # the rest of the cycle (_local_problem); (SOC, T / T_amb) for thermal
+        self.final_state = None if final_state is None else np.asarray(final_state, float).copy()
+        self._locals: dict[tuple[int, int], BenchmarkNLP] = {}  # sub-cycle NLPs, most recently used last
         self.G = truck.driveline.n_gears
         self.notes: list[str] = []  # steps of the heuristic that did not succeed (reported in the results)
         self.failed_seconds = 0.0  # time of the solves that failed (the heuristic goes on without them)
@@ -454,12 +460,13 @@ class BenchmarkNLP:
         back = np.argsort(order).tolist()  # columns back into interval order
         fuel, eq, ineq = (ca.horzcat(*[part[i] for part in parts])[:, back] for i in range(3))
         J = ca.sum2(fuel)
-        if self.options.terminal == "penalty":
+        if self.options.terminal == "penalty" and self.final_state is None:
             J = J + KNM * self.options.alpha_kg * (S[0, N] - self.soc_final) ** 2
         g = ca.vertcat(ca.vec(eq), ca.vec(ineq))
         self._X = ca.vertcat(ca.vec(S), ca.vec(Z))
         integer_mode = ca.substitute(fuel, ca.vertcat(eps, smooth), ca.DM([1.0, 0.0]))
         self.fuel_fun = ca.Function("fuel", [self._X], [integer_mode])
+        self.cost_fun = ca.Function("cost", [self._X], [ca.substitute(J, ca.vertcat(eps, smooth), ca.DM([1.0, 0.0]))])
         self._nlp = {"x": self._X, "p": ca.vertcat(eps, smooth), "f": J, "g": g}
         # one IPOPT instance per iteration limit, quiet or printing (output()): creating one derives the Jacobian
         # and Hessian again, about 30 s on the duty cycle. The limit is IPOPT's own max_iter, not an iteration
@@ -497,7 +504,9 @@ class BenchmarkNLP:
         if nx == 2:
             lbS[1], ubS[1] = 0.6, 1.6  # gas temperature / ambient
             lbS[1, 0] = ubS[1, 0] = self.theta_initial  # ambient unless given
-        if self.options.terminal == "window":
+        if self.final_state is not None:
+            lbS[:, N] = ubS[:, N] = self.final_state
+        elif self.options.terminal == "window":
             lbS[0, N] = max(self.soc_final - self.options.window, 0.0)
             ubS[0, N] = min(self.soc_final + self.options.window, 1.0)
         lbZ, ubZ = np.zeros((self.nz, N)), np.zeros((self.nz, N))
@@ -603,7 +612,7 @@ class BenchmarkNLP:
         return self._ipopts[max_iter]
 
     def _run(self, x0, lbx, ubx, what: str, quiet: bool, eps: float | None = None, max_iter: int | None = None,
-             feasible_at_limit: bool = False, lbg: np.ndarray | None = None, ubg: np.ndarray | None = None):
+             feasible_at_limit: bool = False):
         """One IPOPT solve from ``x0``; ``eps`` switches the clutch smoothing on. With ``feasible_at_limit`` an
         iterate that meets every constraint to FEASIBLE_AT_LIMIT when the iteration limit ``max_iter`` (at most
         the option's) is reached is returned, recorded in ``notes``: for the continuation steps, which only prepare
@@ -612,8 +621,7 @@ class BenchmarkNLP:
         solver = self._solver(limit)
         if not quiet:
             print(f"  benchmark NLP: {what}")
-        args = dict(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg if lbg is None else lbg, ubg=self.ubg if ubg is None else ubg,
-                    p=[1.0, 0.0] if eps is None else [eps, 1.0])
+        args = dict(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg, p=[1.0, 0.0] if eps is None else [eps, 1.0])
         t0 = time.perf_counter()
         with output(quiet):
             sol = solver(**args)
@@ -871,33 +879,71 @@ class BenchmarkNLP:
                 t_solve += t
         return best, iterations, t_solve
 
-    def _held_outside(self, x_held: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, free: np.ndarray):
-        """Bounds of the problem with every variable outside the intervals ``free`` (bool, (N,)) held at
-        ``x_held``: the controls of the other intervals and every node not between two free intervals (or at the
-        end of a free run that ends the cycle) fixed, the constraints of the other intervals released.
-
-        Returns (lbx, ubx, lbg, ubg, released rows). The held part's constraints only involve held variables, so
-        they stay met at their values and the cost of the held part is a constant: a cheaper solution of this
-        problem is a cheaper solution of the whole one, and IPOPT (fixed variables made parameters) works on the
-        free part's rows only."""
+    def _local_problem(self, a0: int, a1: int, S: np.ndarray) -> BenchmarkNLP:
+        """The NLP of intervals a0 .. a1 - 1 alone (a sub-cycle), from the node state ``S[:, a0]`` to ``S[:, a1]``
+        (both fixed; at the end of the cycle the terminal condition instead), with this problem's options and no
+        search of its own. The last LOCAL_PROBLEMS are kept: building one derives its Jacobian and Hessian."""
         N = self.cycle.n_intervals
-        node = np.zeros(N + 1, dtype=bool)
-        node[0] = free[0]  # the initial state has its own bound
-        node[1:N] = free[:-1] & free[1:]
-        node[N] = free[N - 1]
-        lbx, ubx = lbx.copy(), ubx.copy()
-        held = self._join(np.repeat(~node[None, :], self.nx, axis=0), np.repeat(~free[None, :], self.nz, axis=0))
-        lbx[held], ubx[held] = x_held[held], x_held[held]
-        rows = np.concatenate([np.repeat(~free, self.n_eq), np.repeat(~free, self.n_ineq)])
-        lbg, ubg = self.lbg.copy(), self.ubg.copy()
-        lbg[rows], ubg[rows] = -np.inf, np.inf
-        return lbx, ubx, lbg, ubg, rows
+        local = self._locals.pop((a0, a1), None)
+        if local is None:
+            limit = min(self.options.clutch_search_max_iter or self.options.max_iter, self.options.max_iter)
+            opts = replace(self.options, max_iter=limit, clutch_search_max_iter=None, clutch_search_passes=0,
+                           window_search_passes=0, window_search_margin=None, warm_start="none", search_from="none")
+            local = BenchmarkNLP(self.truck, self.cycle.intervals(a0, a1), self.fidelity, float(S[0, a0]),
+                                 self.soc_final, opts, final_state=None if a1 == N else S[:, a1])
+        self._locals[(a0, a1)] = local
+        while len(self._locals) > LOCAL_PROBLEMS:
+            del self._locals[next(iter(self._locals))]
+        local.soc_initial = float(S[0, a0])
+        if self.nx == 2:
+            local.theta_initial = float(S[1, a0])
+        if a1 < N:
+            local.final_state = S[:, a1].copy()
+        return local
+
+    def _solve_locally(self, best, x0: np.ndarray, gears: np.ndarray, engaged: np.ndarray, free: np.ndarray,
+                       what: str, quiet: bool):
+        """The integer problem re-solved on the intervals ``free`` (bool, (N,), one run) only, as their own NLP
+        (:meth:`_local_problem`) between ``best``'s states at the run's ends; every other variable stays at
+        ``best``'s value. The rest of the cycle is unchanged and meets its constraints, so the merged point is a
+        solution of the whole problem whose cost is the whole cycle's.
+
+        Returns (sol, stats, seconds) with ``sol`` the whole problem's: x, f and lam_g (the run's multipliers from
+        the local solve, the rest ``best``'s, which still price the held part). Raises SolverFailure."""
+        idx = np.nonzero(free)[0]
+        a0, a1 = int(idx[0]), int(idx[-1]) + 1
+        S_best, _ = self._split(best[0])
+        t_build = time.perf_counter()
+        local = self._local_problem(a0, a1, S_best)
+        t_build = time.perf_counter() - t_build  # counted in the solve time: it is part of this re-solve
+        S0, Z0 = self._split(x0)
+        lbx, ubx = local.bounds(gears[a0:a1], engaged[a0:a1])
+        local.notes, local.failed_seconds = [], 0.0
+        try:
+            sol, stats, t = local._run(np.clip(local._join(S0[:, a0:a1 + 1], Z0[:, a0:a1]), lbx, ubx), lbx, ubx,
+                                       what, quiet, feasible_at_limit=True)
+        except SolverFailure:
+            self.failed_seconds += local.failed_seconds + t_build
+            raise
+        finally:
+            self.notes.extend(local.notes)  # printed by the local problem already
+        S_loc, Z_loc = local._split(np.asarray(sol["x"]).ravel())
+        S, Z = self._split(best[0].copy())
+        S[:, a0:a1 + 1], Z[:, a0:a1] = S_loc, Z_loc
+        x = self._join(S, Z)
+        N, n_eq, n_ineq, n = self.cycle.n_intervals, self.n_eq, self.n_ineq, a1 - a0
+        lam = np.asarray(best[1]["lam_g"]).ravel().copy()
+        lam_loc = np.asarray(sol["lam_g"]).ravel()
+        lam[a0 * n_eq:a1 * n_eq] = lam_loc[:n * n_eq]
+        lam[N * n_eq + a0 * n_ineq:N * n_eq + a1 * n_ineq] = lam_loc[n * n_eq:]
+        return {"x": ca.DM(x), "f": float(self.cost_fun(x)), "lam_g": ca.DM(lam)}, stats, t + t_build
 
     def _resolve_move(self, best, gears: np.ndarray, engaged: np.ndarray, what: str, quiet: bool,
                       strokes: tuple[np.ndarray, np.ndarray] | None = None, free: np.ndarray | None = None):
         """Re-solve of a search move: the integer problem with ``gears`` and ``engaged`` fixed, from ``best``'s
         solution projected on them (and, given ``strokes`` = (intervals, strokes), those strokes set in the
-        guess), stopped after ``clutch_search_max_iter`` iterations, a feasible last iterate counting.
+        guess), stopped after ``clutch_search_max_iter`` iterations, a feasible last iterate counting. Given
+        ``free`` (bool, (N,)), only those intervals are re-solved (:meth:`_solve_locally`).
 
         Returns (the new best (x, sol, stats) if the re-solve is cheaper than ``best``, else None; its iterations;
         its seconds; IPOPT's status if it failed, else None)."""
@@ -907,21 +953,15 @@ class BenchmarkNLP:
             k, x_new = strokes
             Z[I_XP, k], Z[I_XM, k] = np.maximum(x_new, 0.0), np.maximum(-x_new, 0.0)
             x0 = self._join(S, Z)
-        lbx, ubx = self.bounds(gears, engaged)
-        lbg = ubg = rows = None
-        if free is not None:
-            lbx, ubx, lbg, ubg, rows = self._held_outside(best[0], lbx, ubx, free)
-            x0 = np.clip(x0, lbx, ubx)
         try:
-            sol, stats, t = self._run(x0, lbx, ubx, what, quiet, max_iter=self.options.clutch_search_max_iter,
-                                      feasible_at_limit=True, lbg=lbg, ubg=ubg)
+            if free is not None:
+                sol, stats, t = self._solve_locally(best, x0, gears, engaged, free, what, quiet)
+            else:
+                lbx, ubx = self.bounds(gears, engaged)
+                sol, stats, t = self._run(x0, lbx, ubx, what, quiet, max_iter=self.options.clutch_search_max_iter,
+                                          feasible_at_limit=True)
         except SolverFailure as err:
             return None, 0, 0.0, err.status
-        if rows is not None:
-            # the released rows' multipliers are zero in the local solve; the held part's own (those of
-            # ``best``) still price it, since its variables and the states at its ends did not move
-            lam = np.where(rows, np.asarray(best[1]["lam_g"]).ravel(), np.asarray(sol["lam_g"]).ravel())
-            sol = dict(sol, lam_g=ca.DM(lam))
         better = (np.asarray(sol["x"]).ravel(), sol, stats) if float(sol["f"]) < float(best[1]["f"]) - 1e-6 else None
         return better, int(stats.get("iter_count", 0)), t, None
 
@@ -990,7 +1030,7 @@ class BenchmarkNLP:
             barred.add(a)
         if retried:
             self._note(f"window search: {len(retried)} re-solve(s) from the guess with the window's strokes failed "
-                       f"(IPOPT {', '.join(sorted(set(retried)))}) and were solved again without them", quiet)
+                       f"(IPOPT {', '.join(sorted(set(retried)))}) and were tried again without them", quiet)
         self._search_summary("window search", failures, accepted, best, quiet)
         return best, iterations, t_solve
 
