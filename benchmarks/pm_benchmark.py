@@ -239,6 +239,9 @@ def main() -> None:
                          "window-margins: 10 when 0 or not given)")
     ap.add_argument("--window-length", type=int, default=BenchmarkOptions.window_search_length,
                     help="intervals per window of the window search (solver.window_search_length)")
+    ap.add_argument("--window-margin", type=int, default=None,
+                    help="agreement: intervals either side of a window that its re-solve frees, as its own NLP "
+                         "(solver.window_search_margin; the full-cycle files: 30; default: the whole cycle)")
     ap.add_argument("--clutch-smoothing", type=float, nargs="+", default=list(BenchmarkOptions.clutch_smoothing),
                     help="the NLP's clutch continuation steps (solver.clutch_smoothing; the full-cycle files: 0.3 0.1)")
     args = ap.parse_args()
@@ -247,12 +250,13 @@ def main() -> None:
         search = dict(clutch_search_passes=args.search_passes, clutch_search_moves=args.search_moves,
                       clutch_search_max_iter=args.search_max_iter, warm_start=args.warm_start,
                       window_search_passes=args.window_passes, window_search_length=args.window_length,
-                      clutch_smoothing=tuple(args.clutch_smoothing))
+                      window_search_margin=args.window_margin, clutch_smoothing=tuple(args.clutch_smoothing))
         opts = BenchmarkOptions(**search) if args.acceptable_tol is None else BenchmarkOptions(
             acceptable_tol=args.acceptable_tol, max_iter=5000, **search)
         print(f"engine map: {args.engine_map}; clutch search: {args.search_passes} passes, {args.search_moves} moves, "
               f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations; window search: "
-              f"{args.window_passes} passes of {args.window_length} intervals; clutch continuation "
+              f"{args.window_passes} passes of {args.window_length} intervals, margin "
+              f"{'whole cycle' if args.window_margin is None else args.window_margin}; clutch continuation "
               f"{args.clutch_smoothing}; warm start {args.warm_start}")
         agreement(args.fidelity, args.cycles, args.full, opts, args.engine_map, args.dp_torque_points,
                   args.dp_stroke_points)
