@@ -1,7 +1,7 @@
 # The optimal power-management benchmark as a direct-collocation NLP (paper §8, docs/benchmark.md) at the Table 3
 # start-#1 design: the problem of problems/dp_benchmark.yaml (design, cycle, fidelity, SOC, terminal penalty),
 # with task benchmark instead of dp. Replace the cycle by any CSV file to pose the same problem to both.
-# On the full 2140 s cycle it takes about two hours on 2 cores (docs/benchmarks.md); the 300 s part
+# The full 2140 s cycle takes an hour or more (measured run times in docs/benchmarks.md); the 300 s part
 # (nlp_benchmark_part.yaml) about 6 min.
 name: nlp_benchmark
 task: benchmark
@@ -35,7 +35,8 @@ solver:
   clutch_search_passes: 30
   # each search re-solve capped at 1000 iterations (its last iterate kept if feasible), then the window search:
   # 30-interval windows whose clutch and strokes are re-chosen at the costate prices with the window's SOC use
-  # held (docs/benchmark.md, "Window search")
+  # held (docs/benchmark.md, "Window search"), each re-solved as its own NLP with 30 intervals either side
   clutch_search_max_iter: 1000
-  window_search_passes: 40
+  window_search_passes: 100
   window_search_length: 30
+  window_search_margin: 30

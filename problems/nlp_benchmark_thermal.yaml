@@ -1,7 +1,6 @@
 # The benchmark NLP with the thermal accumulator (gas temperature a second state, wall heat transfer): the
 # fidelity variant of problems/nlp_benchmark.yaml; problems/dp_benchmark_thermal.yaml poses it to the DP.
-# On the full 2140 s cycle it takes about an hour on 2 cores (docs/benchmarks.md); the 300 s part
-# (nlp_benchmark_part.yaml) about 5 min.
+# The full 2140 s cycle takes an hour or more (measured run times in docs/benchmarks.md).
 name: nlp_benchmark_thermal
 task: benchmark
 powertrain: hybrid
@@ -32,3 +31,9 @@ solver:
   # into a longer costate-priced clutch search instead (docs/benchmark.md)
   clutch_smoothing: [0.3]
   clutch_search_passes: 40
+  # as in nlp_benchmark.yaml: search re-solves capped at 1000 iterations, then the window search, each window
+  # re-solved as its own NLP with 30 intervals either side
+  clutch_search_max_iter: 1000
+  window_search_passes: 100
+  window_search_length: 30
+  window_search_margin: 30
