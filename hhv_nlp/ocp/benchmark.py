@@ -921,7 +921,8 @@ class BenchmarkNLP:
         local.notes, local.failed_seconds = [], 0.0
         try:
             sol, stats, t = local._run(np.clip(local._join(S0[:, a0:a1 + 1], Z0[:, a0:a1]), lbx, ubx), lbx, ubx,
-                                       what, quiet, feasible_at_limit=True)
+                                       f"{what}, intervals {a0}-{a1 - 1} as their own NLP", quiet,
+                                       feasible_at_limit=True)
         except SolverFailure:
             self.failed_seconds += local.failed_seconds + t_build
             raise
@@ -936,7 +937,10 @@ class BenchmarkNLP:
         lam_loc = np.asarray(sol["lam_g"]).ravel()
         lam[a0 * n_eq:a1 * n_eq] = lam_loc[:n * n_eq]
         lam[N * n_eq + a0 * n_ineq:N * n_eq + a1 * n_ineq] = lam_loc[n * n_eq:]
-        return {"x": ca.DM(x), "f": float(self.cost_fun(x)), "lam_g": ca.DM(lam)}, stats, t + t_build
+        f = float(self.cost_fun(x))
+        if not quiet:  # the local solve printed its own cost, that of its intervals
+            print(f"  benchmark NLP: {what}: whole cycle {f:.3f} g")
+        return {"x": ca.DM(x), "f": f, "lam_g": ca.DM(lam)}, stats, t + t_build
 
     def _resolve_move(self, best, gears: np.ndarray, engaged: np.ndarray, what: str, quiet: bool,
                       strokes: tuple[np.ndarray, np.ndarray] | None = None, free: np.ndarray | None = None):
