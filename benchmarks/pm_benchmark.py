@@ -166,10 +166,12 @@ def dp_grids(fidelities: list[str], cycles: list[str] | None, full: bool) -> Non
                       f"{d.total_cost:.2f} | {d.seconds:.1f} |", flush=True)
 
 
-def window_margins(problem: str, result: str, passes: int, margins: list[str], max_iter: int | None) -> None:
+def window_margins(problem: str, result: str, passes: int, margins: list[str], max_iter: int | None,
+                   polish: int = 0) -> None:
     """The window search from a stored result (``search_from``; no clutch search) with each of ``margins``
     (intervals a re-solve frees either side of its window, or ``full``: the whole cycle re-solved): the cost it
-    reaches and its time, from the same integer solve of the result's gears and clutch."""
+    reaches and its time, from the same integer solve of the result's gears and clutch. ``polish``: whole-cycle
+    re-solves once a margin's windows run out (solver.window_search_polish)."""
     base = dict(search_from=result, clutch_search_passes=0)
     if max_iter is not None:
         base["clutch_search_max_iter"] = max_iter
@@ -180,11 +182,13 @@ def window_margins(problem: str, result: str, passes: int, margins: list[str], m
           f"{time.perf_counter() - t0:.1f} | {start.status} |", flush=True)
     for m in margins:
         nlp.options = BenchmarkOptions(**dict(p.solver, **base, window_search_passes=passes,
-                                              window_search_margin=None if m == "full" else int(m)))
+                                              window_search_margin=None if m == "full" else int(m),
+                                              window_search_polish=polish))
         t0 = time.perf_counter()
         sol = nlp.solve(quiet=True)
         t = time.perf_counter() - t0 - start.solve_seconds  # the run less its (repeated) start
-        print(f"| window search, margin {m} | {passes} | {sol.total_cost:.3f} | "
+        run = f"margin {m}" + (f", polish {polish}" if polish else "")
+        print(f"| window search, {run} | {passes} | {sol.total_cost:.3f} | "
               f"{start.total_cost - sol.total_cost:.3f} | {sol.iterations - start.iterations} | {t:.1f} | "
               f"{'; '.join(sol.notes) or 'no failures'} |", flush=True)
 
@@ -242,6 +246,8 @@ def main() -> None:
     ap.add_argument("--window-margin", type=int, default=None,
                     help="agreement: intervals either side of a window that its re-solve frees, as its own NLP "
                          "(solver.window_search_margin; the full-cycle files: 30; default: the whole cycle)")
+    ap.add_argument("--window-polish", type=int, default=0,
+                    help="whole-cycle re-solves once the local windows run out (solver.window_search_polish)")
     ap.add_argument("--clutch-smoothing", type=float, nargs="+", default=list(BenchmarkOptions.clutch_smoothing),
                     help="the NLP's clutch continuation steps (solver.clutch_smoothing; the full-cycle files: 0.3 0.1)")
     args = ap.parse_args()
@@ -250,13 +256,15 @@ def main() -> None:
         search = dict(clutch_search_passes=args.search_passes, clutch_search_moves=args.search_moves,
                       clutch_search_max_iter=args.search_max_iter, warm_start=args.warm_start,
                       window_search_passes=args.window_passes, window_search_length=args.window_length,
-                      window_search_margin=args.window_margin, clutch_smoothing=tuple(args.clutch_smoothing))
+                      window_search_margin=args.window_margin, window_search_polish=args.window_polish,
+                      clutch_smoothing=tuple(args.clutch_smoothing))
         opts = BenchmarkOptions(**search) if args.acceptable_tol is None else BenchmarkOptions(
             acceptable_tol=args.acceptable_tol, max_iter=5000, **search)
         print(f"engine map: {args.engine_map}; clutch search: {args.search_passes} passes, {args.search_moves} moves, "
               f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations; window search: "
               f"{args.window_passes} passes of {args.window_length} intervals, margin "
-              f"{'whole cycle' if args.window_margin is None else args.window_margin}; clutch continuation "
+              f"{'whole cycle' if args.window_margin is None else args.window_margin}, polish {args.window_polish}; "
+              f"clutch continuation "
               f"{args.clutch_smoothing}; warm start {args.warm_start}")
         agreement(args.fidelity, args.cycles, args.full, opts, args.engine_map, args.dp_torque_points,
                   args.dp_stroke_points)
@@ -279,7 +287,8 @@ def main() -> None:
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
         print("| run | passes | cost [g] | saving [g] | iterations | solve [s] | notes |")
         print("|---|---|---|---|---|---|---|")
-        window_margins(args.problem, args.result, args.window_passes or 10, args.margins, args.search_max_iter)
+        window_margins(args.problem, args.result, args.window_passes or 10, args.margins, args.search_max_iter,
+                       args.window_polish)
     elif args.what == "build":
         print("| problem | intervals | variables | build [s] | one more IPOPT instance [s] |")
         print("|---|---|---|---|---|")

@@ -339,6 +339,7 @@ BENCHMARK_SPEC = {
     "max_iter": Field("int", 3000, lo=1),
     "tol": Field("number", 1e-6, lo=1e-12, hi=1.0),
     "rounding_passes": Field("int", 4, lo=1, hi=50),
+    "rounding_gear_solve": Field("bool", True),  # false: gears at the continuation's PM torque (one solve less)
     # the continuation goes from a smooth clutch to a sharp one
     "clutch_smoothing": Field("numbers", [0.3, 0.1, 0.03, 0.01], lo=1e-6, hi=10.0, decreasing=True),
     "continuation_max_iter": Field("int", 1500, lo=1),
@@ -350,6 +351,7 @@ BENCHMARK_SPEC = {
     "window_search_passes": Field("int", 0, lo=0, hi=500),
     "window_search_length": Field("int", 30, lo=2),
     "window_search_margin": Field("int", None, lo=0),  # null: a window re-solve frees the whole cycle
+    "window_search_polish": Field("int", 0, lo=0, hi=100),  # whole-cycle re-solves when the local windows run out
     "acceptable_tol": Field("number", None, lo=1e-12, hi=1e3),
     "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
     "relaxed_only": Field("bool", False),

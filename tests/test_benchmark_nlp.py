@@ -449,6 +449,34 @@ def test_a_local_window_re_solve_holds_the_rest_and_stays_feasible(truck, launch
     assert sol.soc[-1] == pytest.approx(0.3, abs=2e-3) and len(sol.soc) == N + 1
 
 
+def test_window_search_polish_re_solves_the_whole_cycle_with_the_best_integers(truck, launch_cycle):
+    """With window_search_polish, once the local windows run out the whole cycle is re-solved with the best
+    solution's own gears and clutch (no window of it held), at most as often as asked; the result never ends above
+    the same search without the polish."""
+    base = dict(window_search_passes=20, window_search_length=20, window_search_margin=5)
+    plain = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, BenchmarkOptions(**base)).solve()
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, BenchmarkOptions(**base, window_search_polish=2))
+    calls = []
+    resolve = nlp._resolve_move
+
+    def spy(best, gears, engaged, what, quiet, strokes=None, free=None):
+        out = resolve(best, gears, engaged, what, quiet, strokes, free)
+        calls.append((what, free is None, np.array_equal(gears, nlp.solution_gears(best[0])),
+                      np.array_equal(engaged, nlp.clutch_state(best[0])), out[0] is not None))
+        return out
+
+    nlp._resolve_move = spy
+    sol = nlp.solve()
+    polish = [i for i, c in enumerate(calls) if "whole cycle re-solved" in c[0]]
+    assert polish, "the search never ran out of windows, so the polish was not reached"
+    assert len(polish) <= 2
+    for i in polish:
+        _, whole, same_gears, same_clutch, _ = calls[i]
+        assert whole and same_gears and same_clutch  # the whole cycle, the best solution's integers
+    assert sol.total_cost <= plain.total_cost + 1e-6
+    assert set(np.unique(sol.engaged)) <= {0.0, 1.0} and np.all(sol.x[sol.engaged == 0] == 0)
+
+
 def test_a_relaxed_solve_failing_from_its_start_is_solved_again_from_the_rules(truck, launch_cycle):
     """A start IPOPT cannot evaluate (not a number) fails with Invalid_Number_Detected; with the default
     relaxed_retry the relaxed solve is done again from the rules' simulation, noted, and the result is the
@@ -566,3 +594,26 @@ def test_nlp_and_a_fine_dp_agree_where_the_pm_is_needed(truck, bus_window):
     assert np.all(nlp.fuel_g[moving] > 0.3 * bus_window.dt[moving])  # the engine is fuelled while moving
     assert nlp.total_cost == pytest.approx(dp.total_cost, rel=5e-3)
     assert coarse.total_cost > dp.total_cost + 1.0  # the grid refinement the DP needs here (grams)
+
+
+def test_rounding_without_the_gear_solve_picks_gears_at_the_continuations_pm_torque(truck, launch_cycle):
+    """rounding_gear_solve: false skips the clutch-fixed solve with relaxed gears (one whole-cycle solve of step 3):
+    no solve of that kind runs, the result is still an integer solution that meets every constraint, and it does
+    not go below the relaxed bound."""
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
+                       BenchmarkOptions(rounding_gear_solve=False, clutch_search_passes=0))
+    runs = []
+    run = nlp._run
+
+    def spy(x0, lbx, ubx, what, quiet, *args, **kwargs):
+        runs.append(what)
+        return run(x0, lbx, ubx, what, quiet, *args, **kwargs)
+
+    nlp._run = spy
+    sol = nlp.solve()
+    assert not any("gears relaxed" in w for w in runs) and any("integer pass 1" in w for w in runs)
+    assert sol.relaxed_cost <= sol.total_cost + 1e-9
+    assert set(np.unique(sol.engaged)) <= {0.0, 1.0} and np.all(sol.x[sol.engaged == 0] == 0)
+    moving = launch_cycle.v_mean > 1e-3
+    assert np.all(sol.gear[moving] >= 1) and np.all(sol.gear[~moving] == 0)
+    assert sol.soc[-1] == pytest.approx(0.3, abs=2e-3)

@@ -33,7 +33,9 @@ Integer decisions, in six steps:
    engagement on gradually, so the strokes concentrate where the PM pays for its losses. A step that ends at its
    iteration limit hands its last iterate on if that meets every constraint to FEASIBLE_AT_LIMIT (noted);
 3. clutch rounded (engaged where |x| > the last eps, and wherever the engine alone cannot follow the cycle), gears
-   still relaxed; then each interval's best gear at the solved PM torque, from the model (the DP's own rule);
+   still relaxed; then each interval's best gear at the solved PM torque, from the model (the DP's own rule).
+   With ``rounding_gear_solve: false`` that solve is skipped and the gears are picked at the continuation's PM
+   torque (none where the clutch was rounded open);
 4. integer solves with gears and clutch fixed, repeated while the best gear at the new PM torque, or a clutch that
    can open (zero stroke), changes anything (``rounding_passes``);
 5. clutch search (``clutch_search_passes``): the best integer solution's own multipliers price every interval's
@@ -71,6 +73,9 @@ Integer decisions, in six steps:
    intervals are solved as their own NLP on the sub-cycle, between the best solution's states at its ends
    (:meth:`BenchmarkNLP._solve_locally`). It is the whole problem restricted exactly, so a cheaper local result
    is a cheaper whole-cycle result, and its iterations cost what the window's size does, not the cycle's.
+   A local re-solve cannot move the states at its run's ends; with ``window_search_polish`` n, once no untried
+   window is priced as paying, the whole cycle is re-solved with the best solution's integers (up to n times,
+   each a pass), and one that pays re-prices and opens every window again.
 
 With ``search_from`` (a results folder, e.g. an earlier NLP result on the same cycle) steps 1-4 are skipped: the
 integer problem is solved with that result's gears and clutch fixed, from its trajectory, and step 5 goes on
@@ -123,6 +128,9 @@ class BenchmarkOptions:
     window: float = 0.01
     tol: float = 1e-6
     rounding_passes: int = 4
+    # step 3: with the clutch rounded, solve once more with the gears relaxed and pick the best gears at that
+    # solve's PM torque (false: at the continuation's own PM torque, one whole-cycle solve less)
+    rounding_gear_solve: bool = True
     max_iter: int = 3000
     clutch_smoothing: tuple[float, ...] = (0.3, 0.1, 0.03, 0.01)
     relaxed_only: bool = False
@@ -156,6 +164,10 @@ class BenchmarkOptions:
     # a window re-solve may change this many intervals either side of the window, everything else held (None: the
     # whole cycle is re-solved)
     window_search_margin: int | None = None
+    # with a margin: when no untried window is priced as paying, the whole cycle is re-solved with the current
+    # integers (its node states between the windows free again) up to this many times; one that pays opens every
+    # window again (0: off)
+    window_search_polish: int = 0
 
 
 @dataclass
@@ -773,16 +785,21 @@ class BenchmarkNLP:
         engaged = np.maximum((Z[I_XP] + Z[I_XM]) > threshold, self.needs_pm)
         engaged = engaged.astype(float) * (self.ratio > 0)
         # the clutch first, gears still relaxed (the gear that is best depends on the PM torque)
-        lbx, ubx = self.bounds(None, engaged)
-        try:
-            sol, stats, t = self._run(x, lbx, ubx, "clutch fixed, gears relaxed", quiet)
-            t_solve += t
-            iterations += int(stats.get("iter_count", 0))
-            x = np.asarray(sol["x"]).ravel()
-        except SolverFailure as err:  # the gears are then chosen at the continuation's PM torque
-            self._note(f"clutch-fixed relaxed solve: IPOPT {err.status}; gears from the last step", quiet)
-        _, Z = self._split(x)
-        gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM, self.solution_gears(x))
+        if self.options.rounding_gear_solve:
+            lbx, ubx = self.bounds(None, engaged)
+            try:
+                sol, stats, t = self._run(x, lbx, ubx, "clutch fixed, gears relaxed", quiet)
+                t_solve += t
+                iterations += int(stats.get("iter_count", 0))
+                x = np.asarray(sol["x"]).ravel()
+            except SolverFailure as err:  # the gears are then chosen at the continuation's PM torque
+                self._note(f"clutch-fixed relaxed solve: IPOPT {err.status}; gears from the last step", quiet)
+            _, Z = self._split(x)
+            T_pm = Z[I_TPM]
+        else:  # the continuation's PM torque, none where the clutch was rounded open
+            _, Z = self._split(x)
+            T_pm = np.where(engaged > 0, Z[I_TPM], 0.0)
+        gears = self.best_gears(T_pm * KNM, Z[I_B] * KNM, self.solution_gears(x))
         best = None
         tried: set = set()
         passes = 0
@@ -986,6 +1003,7 @@ class BenchmarkNLP:
         failures: list[str] = []
         retried: list[str] = []  # statuses of re-solves from the strokes' guess that were tried again
         iterations, t_solve, accepted = 0, 0.0, 0
+        polished, polish_gain = 0, 0.0  # whole-cycle re-solves of the current integers, and what they saved [g]
         moves = None  # the priced window moves of ``best``, computed again only when a move is accepted
         keep = self.needs_pm > 0
         for n in range(1, self.options.window_search_passes + 1):
@@ -1004,7 +1022,22 @@ class BenchmarkNLP:
                 moves.sort(key=lambda m: -m[0])
             moves = [m for m in moves if m[1] not in barred]
             if not moves:
-                break
+                if polished >= self.options.window_search_polish or self.options.window_search_margin is None:
+                    break
+                polished += 1
+                better, n_iter, t, failed = self._resolve_move(
+                    best, gear, engaged, f"window search {n}: the whole cycle re-solved with its integers "
+                    f"(polish {polished})", quiet)
+                iterations, t_solve = iterations + n_iter, t_solve + t
+                if failed:
+                    failures.append(failed)
+                if better is None:
+                    break
+                # local re-solves hold the states at their runs' ends; freed, the whole cycle's strokes follow
+                # the windows' changes, and the new costate prices the windows anew
+                best, polish_gain, moves = better, polish_gain + float(sol["f"]) - float(better[1]["f"]), None
+                barred.clear()
+                continue
             saving, a, k, choice, n_flips = moves[0]
             new_engaged, new_gear = engaged.copy(), gear.copy()
             new_engaged[k] = (choice > 0) * (self.ratio[k] > 0)
@@ -1035,6 +1068,8 @@ class BenchmarkNLP:
         if retried:
             self._note(f"window search: {len(retried)} re-solve(s) from the guess with the window's strokes failed "
                        f"(IPOPT {', '.join(sorted(set(retried)))}) and were tried again without them", quiet)
+        if polished and not quiet:
+            print(f"  benchmark NLP: window search: {polished} whole-cycle re-solve(s) saved {polish_gain:.3f} g")
         self._search_summary("window search", failures, accepted, best, quiet)
         return best, iterations, t_solve
 
