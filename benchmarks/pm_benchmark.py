@@ -246,6 +246,8 @@ def main() -> None:
     ap.add_argument("--window-margin", type=int, default=None,
                     help="agreement: intervals either side of a window that its re-solve frees, as its own NLP "
                          "(solver.window_search_margin; the full-cycle files: 30; default: the whole cycle)")
+    ap.add_argument("--no-rounding-gear-solve", action="store_true",
+                    help="gears picked at the continuation's PM torque (solver.rounding_gear_solve: false)")
     ap.add_argument("--window-polish", type=int, default=0,
                     help="whole-cycle re-solves once the local windows run out (solver.window_search_polish)")
     ap.add_argument("--clutch-smoothing", type=float, nargs="+", default=list(BenchmarkOptions.clutch_smoothing),
@@ -257,6 +259,7 @@ def main() -> None:
                       clutch_search_max_iter=args.search_max_iter, warm_start=args.warm_start,
                       window_search_passes=args.window_passes, window_search_length=args.window_length,
                       window_search_margin=args.window_margin, window_search_polish=args.window_polish,
+                      rounding_gear_solve=not args.no_rounding_gear_solve,
                       clutch_smoothing=tuple(args.clutch_smoothing))
         opts = BenchmarkOptions(**search) if args.acceptable_tol is None else BenchmarkOptions(
             acceptable_tol=args.acceptable_tol, max_iter=5000, **search)
@@ -264,8 +267,8 @@ def main() -> None:
               f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations; window search: "
               f"{args.window_passes} passes of {args.window_length} intervals, margin "
               f"{'whole cycle' if args.window_margin is None else args.window_margin}, polish {args.window_polish}; "
-              f"clutch continuation "
-              f"{args.clutch_smoothing}; warm start {args.warm_start}")
+              f"clutch continuation {args.clutch_smoothing}; warm start {args.warm_start}; gear solve before the "
+              f"rounding: {not args.no_rounding_gear_solve}")
         agreement(args.fidelity, args.cycles, args.full, opts, args.engine_map, args.dp_torque_points,
                   args.dp_stroke_points)
     elif args.what == "short":
