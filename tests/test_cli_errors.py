@@ -34,6 +34,10 @@ CASES = {
                         ["engine.map_fit", "spline, convex", "did you mean 'convex'"]),
     "clutch_search_negative": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  clutch_search_passes: -1\n",
                                ["solver.clutch_search_passes"]),
+    "window_search_polish_negative": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
+                                      "  window_search_polish: -1\n", ["solver.window_search_polish"]),
+    "rounding_gear_solve_not_bool": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
+                                     "  rounding_gear_solve: maybe\n", ["solver.rounding_gear_solve"]),
     "clutch_search_moves_unknown": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
                                     "  clutch_search_moves: greedy\n", ["solver.clutch_search_moves", "trust, gain"]),
     "clutch_smoothing_increasing": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
