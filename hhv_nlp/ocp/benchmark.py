@@ -794,11 +794,9 @@ class BenchmarkNLP:
                 x = np.asarray(sol["x"]).ravel()
             except SolverFailure as err:  # the gears are then chosen at the continuation's PM torque
                 self._note(f"clutch-fixed relaxed solve: IPOPT {err.status}; gears from the last step", quiet)
-            _, Z = self._split(x)
-            T_pm = Z[I_TPM]
-        else:  # the continuation's PM torque, none where the clutch was rounded open
-            _, Z = self._split(x)
-            T_pm = np.where(engaged > 0, Z[I_TPM], 0.0)
+        _, Z = self._split(x)
+        # without the solve: the continuation's PM torque, none where the clutch was rounded open
+        T_pm = Z[I_TPM] if self.options.rounding_gear_solve else np.where(engaged > 0, Z[I_TPM], 0.0)
         gears = self.best_gears(T_pm * KNM, Z[I_B] * KNM, self.solution_gears(x))
         best = None
         tried: set = set()
