@@ -122,6 +122,10 @@ P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE = range(8)
 
 @dataclass(frozen=True)
 class BenchmarkOptions:
+    # collocation (this module) | envelope (hhv_nlp/ocp/envelope.py: the relaxation on the engine-path fuel
+    # envelope, rounding at its prices, integer solves with 5 controls per interval, and the clutch search)
+    method: str = "collocation"
+    envelope_torque_points: int = 161  # envelope: PM torques of the engine-path fuel table per interval
     transcription: str = "trapezoidal"  # trapezoidal | hermite_simpson
     terminal: str = "penalty"  # penalty | window
     alpha_kg: float = 50.0
@@ -215,6 +219,42 @@ def trust_move(dsoc: np.ndarray, radius: float) -> np.ndarray:
     return np.asarray(taken if taken else [0], dtype=int)
 
 
+def budget_choice(H: np.ndarray, D: np.ndarray, budget: float) -> tuple[np.ndarray, float]:
+    """Per row the column minimising H + mu D, one multiplier mu for all rows found by bisection so that the
+    summed D of the choice meets ``budget``: the Lagrangian relaxation of "sum of D fixed".
+
+    The summed D of the choice does not increase with mu, so the bisection brackets the budget; the choice is
+    discrete, so it is met only up to the miss returned. Returns (columns (n,), miss = summed D - budget). inf in
+    H marks an impossible column (inf + mu D stays inf).
+    """
+    rows = np.arange(H.shape[0])
+
+    def pick(mu: float):
+        with np.errstate(invalid="ignore"):  # inf + mu D stays inf; nan cannot arise with finite D
+            j = np.argmin(H + mu * D, axis=1)
+        return j, float(D[rows, j].sum()) - budget
+
+    lo, hi = -1.0, 1.0
+    j_lo, m_lo = pick(lo)
+    j_hi, m_hi = pick(hi)
+    while m_lo < 0.0 and lo > -1e7:  # widen until the bracket holds the budget (summed D falls with mu)
+        lo *= 10.0
+        j_lo, m_lo = pick(lo)
+    while m_hi > 0.0 and hi < 1e7:
+        hi *= 10.0
+        j_hi, m_hi = pick(hi)
+    candidates = [(j_lo, m_lo), (j_hi, m_hi)]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        j, m = pick(mid)
+        candidates.append((j, m))
+        if m > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return min(candidates, key=lambda c: abs(c[1]))
+
+
 def window_reallocation(H: np.ndarray, D: np.ndarray, now: np.ndarray, keep_engaged: np.ndarray):
     """One window's decisions re-chosen at the costate prices with the window's summed SOC defect held.
 
@@ -246,33 +286,8 @@ def window_reallocation(H: np.ndarray, D: np.ndarray, now: np.ndarray, keep_enga
     n = len(now)
     rows = np.arange(n)
     H = np.where(np.arange(H.shape[1])[None, :] == 0, np.where(keep_engaged[:, None], np.inf, H), H)
-    budget = float(D[rows, now].sum())
     h_now = float(H[rows, now].sum())
-
-    def pick(mu: float):
-        with np.errstate(invalid="ignore"):  # inf + mu D stays inf; nan cannot arise with finite D
-            j = np.argmin(H + mu * D, axis=1)
-        return j, float(D[rows, j].sum()) - budget
-
-    lo, hi = -1.0, 1.0
-    j_lo, m_lo = pick(lo)
-    j_hi, m_hi = pick(hi)
-    while m_lo < 0.0 and lo > -1e7:  # widen until the bracket holds the budget (summed defect falls with mu)
-        lo *= 10.0
-        j_lo, m_lo = pick(lo)
-    while m_hi > 0.0 and hi < 1e7:
-        hi *= 10.0
-        j_hi, m_hi = pick(hi)
-    candidates = [(j_lo, m_lo), (j_hi, m_hi)]
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        j, m = pick(mid)
-        candidates.append((j, m))
-        if m > 0.0:
-            lo = mid
-        else:
-            hi = mid
-    j, m = min(candidates, key=lambda c: abs(c[1]))
+    j, m = budget_choice(H, D, float(D[rows, now].sum()))
     saving = h_now - float(H[rows, j].sum())
     if not np.isfinite(saving) or saving <= 0.0:
         return now.copy(), 0.0, 0.0
@@ -855,7 +870,12 @@ class BenchmarkNLP:
         N, nx = self.cycle.n_intervals, self.nx
         S, Z = self._split(x)
         lam = np.asarray(lam_g).ravel()[: self.n_eq * N].reshape(N, self.n_eq).T[:nx]
-        own = Z[I_XP] - Z[I_XM]
+        return self.priced_alternatives(S, lam, Z[I_XP] - Z[I_XM])
+
+    def priced_alternatives(self, S: np.ndarray, lam: np.ndarray, own: np.ndarray):
+        """:meth:`clutch_prices` at node states ``S`` (nx, N+1), defect multipliers ``lam`` (nx, N) and signed
+        strokes ``own`` (N,): the same returns."""
+        N = self.cycle.n_intervals
         strokes = np.concatenate([np.zeros((N, 1)), np.tile(np.linspace(-1.0, 1.0, self.STROKE_CANDIDATES), (N, 1)),
                                   own[:, None]], axis=1)
         n_c = strokes.shape[1]
@@ -1168,7 +1188,13 @@ class BenchmarkNLP:
 def solve_benchmark(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
                     soc_final: float | None = None, options: BenchmarkOptions = BenchmarkOptions(),
                     quiet: bool = True, gas_temperature_initial_k: float | None = None) -> BenchmarkSolution:
-    """Build and solve the benchmark NLP (see the module docstring)."""
+    """Build and solve the benchmark NLP (see the module docstring; ``options.method`` envelope:
+    :mod:`hhv_nlp.ocp.envelope`)."""
+    if options.method == "envelope":
+        from hhv_nlp.ocp.envelope import EnvelopeNLP
+
+        return EnvelopeNLP(truck, cycle, fidelity, soc_initial, soc_final, options,
+                           gas_temperature_initial_k).solve(quiet=quiet)
     nlp = BenchmarkNLP(truck, cycle, fidelity, soc_initial, soc_final, options, gas_temperature_initial_k)
     return nlp.solve(quiet=quiet)
 
@@ -1182,7 +1208,8 @@ def benchmark_results(truck: Truck, cycle: Cycle, sol: BenchmarkSolution, fideli
 
     fuel = float(sol.fuel_g.sum())
     summary = {
-        "controller": "direct-collocation NLP",
+        "controller": ("direct-collocation NLP" if options.method == "collocation"
+                       else "direct-collocation NLP (fuel envelope)"),
         "terminal_cost_g": sol.total_cost - fuel,
         # null when the relaxed problem was not solved (option search_from)
         "relaxed_cost_g": None if np.isnan(sol.relaxed_cost) else sol.relaxed_cost,
