@@ -30,7 +30,8 @@ from hhv_nlp.cycles import load_cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.engine import MAP_FITS
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.benchmark import SEARCH_MOVES, BenchmarkNLP, BenchmarkOptions, read_warm_start
+from hhv_nlp.ocp.benchmark import SEARCH_MOVES, BenchmarkNLP, BenchmarkOptions, read_warm_start, solve_benchmark
+from hhv_nlp.ocp.envelope import SOLVE_METHODS
 from hhv_nlp.ocp.ipopt import SolverFailure
 from hhv_nlp.problem import load_problem
 
@@ -70,7 +71,7 @@ def agreement(fidelities: list[str], cycles: list[str] | None = None, full: bool
             dp = solve_dp(truck, c, fid, 0.5, 0.5, opts)
             t = time.perf_counter()
             try:
-                nlp = BenchmarkNLP(truck, c, fid, 0.5, 0.5, options).solve()
+                nlp = solve_benchmark(truck, c, fid, 0.5, 0.5, options)
             except SolverFailure as err:
                 print(f"| {c.name} | {fid} | | {dp.total_cost:.2f} | NLP failed: {err} | | | | | {dp.seconds:.1f} |",
                       flush=True)
@@ -218,6 +219,10 @@ def main() -> None:
     ap.add_argument("--margins", nargs="+", default=["30", "full"],
                     help="window-margins: solver.window_search_margin values to compare (full: null)")
     ap.add_argument("--fidelity", nargs="*", default=["adiabatic", "thermal"])
+    ap.add_argument("--search-trust", type=float, default=BenchmarkOptions.clutch_search_trust,
+                    help="agreement: first trust radius of the clutch search (summed SOC change)")
+    ap.add_argument("--method", choices=SOLVE_METHODS, default="collocation",
+                    help="agreement: the NLP's solver.method (envelope: hhv_nlp/ocp/envelope.py)")
     ap.add_argument("--case", nargs=3, default=None)
     ap.add_argument("--cycles", nargs="*", default=None, choices=list(WINDOWS),
                     help="only these cycles of the window list, in this order")
@@ -255,7 +260,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.what == "agreement":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
-        search = dict(clutch_search_passes=args.search_passes, clutch_search_moves=args.search_moves,
+        search = dict(method=args.method, clutch_search_passes=args.search_passes,
+                      clutch_search_trust=args.search_trust, clutch_search_moves=args.search_moves,
                       clutch_search_max_iter=args.search_max_iter, warm_start=args.warm_start,
                       window_search_passes=args.window_passes, window_search_length=args.window_length,
                       window_search_margin=args.window_margin, window_search_polish=args.window_polish,
@@ -263,7 +269,8 @@ def main() -> None:
                       clutch_smoothing=tuple(args.clutch_smoothing))
         opts = BenchmarkOptions(**search) if args.acceptable_tol is None else BenchmarkOptions(
             acceptable_tol=args.acceptable_tol, max_iter=5000, **search)
-        print(f"engine map: {args.engine_map}; clutch search: {args.search_passes} passes, {args.search_moves} moves, "
+        print(f"method: {args.method}; engine map: {args.engine_map}; clutch search: {args.search_passes} passes, "
+              f"{args.search_moves} moves, "
               f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations; window search: "
               f"{args.window_passes} passes of {args.window_length} intervals, margin "
               f"{'whole cycle' if args.window_margin is None else args.window_margin}, polish {args.window_polish}; "

@@ -19,6 +19,7 @@ from hhv_nlp.data import data_path
 from hhv_nlp.models.accumulator import FIDELITIES
 from hhv_nlp.models.engine import MAP_FITS
 from hhv_nlp.ocp.benchmark import RELAXED_RETRIES, SEARCH_MOVES, read_warm_start
+from hhv_nlp.ocp.envelope import ENVELOPE_UNUSED, SOLVE_METHODS
 from hhv_nlp.schema import REQUIRED, Field, ProblemError, validate
 
 # Table 1 of the paper: design variables and their bounds.
@@ -332,6 +333,8 @@ DP_SPEC = {
     "temperature_points": Field("int", 21, lo=3, hi=401),
 }
 BENCHMARK_SPEC = {
+    "method": Field("str", "collocation", choices=SOLVE_METHODS),  # envelope: hhv_nlp/ocp/envelope.py
+    "envelope_torque_points": Field("int", 161, lo=3, hi=5001),
     "transcription": Field("str", "trapezoidal", choices=("trapezoidal", "hermite_simpson")),
     "terminal": Field("str", "penalty", choices=("penalty", "window")),
     "alpha_kg": Field("number", 50.0, lo=0.0),
@@ -395,6 +398,11 @@ def _solver_options(p: dict, design: dict, src: str) -> dict:
     if p["task"] == "benchmark":
         o = validate(raw, BENCHMARK_SPEC, src, "solver.")
         o["clutch_smoothing"] = tuple(o["clutch_smoothing"])
+        if o["method"] == "envelope":
+            for key, default in ENVELOPE_UNUSED.items():
+                if o[key] != default:
+                    raise ProblemError(f"{src}: key 'solver.{key}': not used by solver.method envelope (expected "
+                                       f"{default!r} or the key left out; docs/benchmark.md)")
         if p["powertrain"] != "hybrid":
             raise ProblemError(f"{src}: key 'powertrain': task benchmark optimises the hybrid's power split (hybrid)")
         return o

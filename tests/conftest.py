@@ -13,6 +13,12 @@ def fmtv_vehicle():
 
 
 @pytest.fixture(scope="session")
+def hybrid_truck(fmtv_vehicle):
+    """The FMTV hybrid at the vehicle file's design (Table 3 start #1)."""
+    return build_truck(copy.deepcopy(fmtv_vehicle), fmtv_vehicle["design"])
+
+
+@pytest.fixture(scope="session")
 def conventional_truck(fmtv_vehicle):
     d = dict(fmtv_vehicle["design"])
     d["engine_scale"] = 1.0

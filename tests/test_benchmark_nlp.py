@@ -6,6 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from solution_checks import assert_integer_solution
 
 from hhv_nlp.cli import main
 from hhv_nlp.cycles import Cycle
@@ -42,12 +43,7 @@ def solved(truck, launch_cycle):
 
 def test_relaxed_bound_is_below_the_integer_result(solved):
     c, nlp, _ = solved
-    assert nlp.relaxed_cost <= nlp.total_cost + 1e-9
-    moving = c.v_mean > 1e-3
-    assert np.all(nlp.gear[moving] >= 1) and np.all(nlp.gear[~moving] == 0)
-    assert set(np.unique(nlp.engaged)) <= {0.0, 1.0}
-    assert np.all(nlp.x[nlp.engaged == 0] == 0)  # an open clutch has no stroke
-    assert nlp.soc[-1] == pytest.approx(0.3, abs=2e-3)
+    assert_integer_solution(c, nlp, 0.3)
 
 
 def test_nlp_and_dp_agree_on_a_short_cycle(solved):

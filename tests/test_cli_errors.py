@@ -36,6 +36,12 @@ CASES = {
                                ["solver.clutch_search_passes"]),
     "window_search_polish_negative": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
                                       "  window_search_polish: -1\n", ["solver.window_search_polish"]),
+    "method_unknown": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  method: radau\n",
+                       ["solver.method", "collocation, envelope"]),
+    "envelope_with_warm_start": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  method: envelope\n"
+                                 "  warm_start: rules\n", ["solver.warm_start", "not used by solver.method envelope"]),
+    "envelope_torque_points_too_few": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  method: envelope\n"
+                                       "  envelope_torque_points: 2\n", ["solver.envelope_torque_points"]),
     "rounding_gear_solve_not_bool": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
                                      "  rounding_gear_solve: maybe\n", ["solver.rounding_gear_solve"]),
     "clutch_search_moves_unknown": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"

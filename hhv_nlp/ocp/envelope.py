@@ -1,0 +1,417 @@
+"""The benchmark NLP on the engine-path fuel envelope (task ``benchmark``, ``solver.method: envelope``).
+
+The same optimal-control problem as :mod:`hhv_nlp.ocp.benchmark` (same interval model, states, transcription,
+terminal condition), solved another way, in minutes instead of hours on the duty cycle:
+
+1. relaxed: per interval the engine side depends on the PM's propshaft torque T_pm alone (the cycle fixes speed
+   and demand), so its cheapest fuel over the gears and the friction brake, F_k(T_pm), is tabulated once on
+   ``envelope_torque_points`` torques over the PM's range (the DP's state-independent engine part) and replaced
+   by its lower convex hull: fuel_k >= a_kj + b_kj T_pm, a few linear rows per interval. With the clutch relaxed
+   as in the collocation method (x+ + x- <= e, losses weighted by e) this is the time-sharing relaxation of the
+   gear and clutch choice, convex on the engine side, with 5 controls per interval instead of 5 + 2 x 7. IPOPT
+   solves it from a flat start in about 90 iterations; its cost is the relaxed bound (``relaxed_cost_g``; on the
+   torque grid: between grid points the hull is an upper estimate of the true envelope).
+2. rounding: the relaxed solution's defect multipliers price every interval's alternatives (declutched, and
+   engaged on a stroke grid, each with its best gear; :meth:`BenchmarkNLP.priced_alternatives`). Every interval
+   takes the alternative minimising its price plus mu times its SOC defect, one mu for the whole cycle found by
+   bisection so that the choice's summed SOC defect is the relaxed solution's (:func:`budget_choice`): the
+   relaxation's stored-energy use, spent by integer decisions.
+3. integer solve: gears and clutch fixed, the exact engine model of each interval's gear (fuel, full-load and
+   speed limits), the PM torque, brake and engine-path torque free; 5 controls per interval.
+4. clutch search (``clutch_search_passes``): the collocation method's step 5 on this integer problem: flips of
+   the clutch priced by the integer solution's multipliers, taken in order of saving per unit SOC change inside a
+   trust radius on their summed SOC change, each move checked by an integer re-solve; a cheaper one is kept and
+   re-priced.
+
+Both NLPs are posed through :mod:`hhv_nlp.ocp.separable`: the interval models are differentiated once and the
+whole problem's derivatives assembled, so posing an NLP takes under a second (the integer problem is posed
+again for every gear pattern).
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sps
+
+from hhv_nlp.models import accumulator as acc
+from hhv_nlp.models import pump_motor as pm
+from hhv_nlp.models.driveline import transmit
+from hhv_nlp.ocp.benchmark import (
+    FEASIBLE_AT_LIMIT,
+    KNM,
+    P_APROP,
+    P_FIDLE,
+    P_TREQ,
+    P_WPROP,
+    SUCCESS,
+    TRUST_GROWTH,
+    BenchmarkNLP,
+    BenchmarkSolution,
+    budget_choice,
+    trust_move,
+)
+from hhv_nlp.ocp.ipopt import SolverFailure, ipopt_options, output
+from hhv_nlp.ocp.separable import build_separable, interval_derivatives
+from hhv_nlp.simulate import best_gear
+
+SOLVE_METHODS = ("collocation", "envelope")  # option solver.method
+# options of the collocation method that the envelope method has no use for, with their defaults: a problem file
+# that sets one is told so instead of having it ignored (it solves from a flat start, has no continuation, window
+# search or search_from)
+ENVELOPE_UNUSED = {"warm_start": "none", "search_from": "none", "relaxed_only": False, "window_search_passes": 0,
+                   "window_search_polish": 0}
+NZ = 5
+# controls of an interval, both problems: stroke parts, PM propshaft torque [kN m], then
+U_XP, U_XM, U_TPM = 0, 1, 2
+R_E, R_F = 3, 4  # relaxed: clutch in [0, 1], fuel of the interval [g] (epigraph of the hull)
+I_B, I_TG = 3, 4  # integer: friction brake, engine-path propshaft torque [kN m]
+TORQUE_LIMIT = 20.0  # bound on the torques [kN m], as in the collocation method
+
+
+def lower_hull(t: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Positions of the vertices of the lower convex hull of the points (t, f), t strictly increasing."""
+    hull: list[int] = []
+    for i in range(len(t)):
+        while len(hull) >= 2:
+            a, b = hull[-2], hull[-1]
+            # b lies on or above the chord from a to i: not a vertex
+            if (f[b] - f[a]) * (t[i] - t[a]) >= (f[i] - f[a]) * (t[b] - t[a]):
+                hull.pop()
+            else:
+                break
+        hull.append(i)
+    return np.asarray(hull, dtype=int)
+
+
+def engine_fuel_table(nlp: BenchmarkNLP, n_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """(T_pm (N, n) [N m], fuel (N, n) [g]): per interval the cheapest fuel over the gears and the brake for a PM
+    propshaft torque T_pm, on ``n_points`` torques between the PM's full pumping and motoring torque at the
+    pressure limit, plus T_pm = 0; inf where no gear delivers the engine's share.
+
+    The brake lets the engine deliver any share at or above T_req - T_pm, so the fuel is the running minimum over
+    the smaller PM torques of the best gear's fuel at T_req - T_pm (shares below zero are braked: zero share).
+    """
+    truck, cycle = nlp.truck, nlp.cycle
+    D, eta = truck.pm_displacement_m3, truck.pm.box_efficiency
+    dp = truck.max_pressure_pa
+    motoring = np.asarray(pm.shaft_torque(truck.pm, D, 1.0, 0.0, nlp.w_pm, dp, 1.0), float)
+    pumping = np.asarray(pm.shaft_torque(truck.pm, D, 0.0, 1.0, nlp.w_pm, dp, 1.0), float)
+    on = nlp.ratio > 0
+    t_hi = np.where(on, np.maximum(np.asarray(transmit(motoring, nlp.ratio, eta), float), 0.0), 0.0)
+    t_lo = np.where(on, np.minimum(np.asarray(transmit(pumping, nlp.ratio, eta), float), 0.0), 0.0)
+    T = t_lo[:, None] + (t_hi - t_lo)[:, None] * np.linspace(0.0, 1.0, n_points)[None, :]
+    T = np.sort(np.concatenate([T, np.zeros((len(T), 1))], axis=1), axis=1)
+    n = T.shape[1]
+    share = np.maximum(np.repeat(nlp.T_req, n) - T.ravel(), 0.0)
+    rate, _ = best_gear(truck, np.repeat(cycle.v_mean, n), np.repeat(cycle.accel, n), share)
+    fuel = np.minimum.accumulate(rate.reshape(T.shape), axis=1) * cycle.dt[:, None]
+    return T, fuel
+
+
+def fuel_hull_rows(nlp: BenchmarkNLP, n_points: int):
+    """The hull of :func:`engine_fuel_table` as rows fuel_k >= a + b T_pm [g, kN m].
+
+    Returns (interval of each row, a, b, lowest PM torque [kN m] at which some gear delivers the engine's share)."""
+    T, fuel = engine_fuel_table(nlp, n_points)
+    rows_k, a, b = [], [], []
+    t_min = np.zeros(nlp.cycle.n_intervals)
+    for k in np.nonzero(nlp.moving)[0]:
+        ok = np.isfinite(fuel[k])
+        t, first = np.unique(T[k][ok] / KNM, return_index=True)
+        f = fuel[k][ok][first]
+        v = lower_hull(t, f)
+        t_min[k] = t[v[0]]
+        if len(v) == 1:  # a single feasible torque (the PM not connected): a constant
+            rows_k.append(k), a.append(f[v[0]]), b.append(0.0)
+            continue
+        slope = np.diff(f[v]) / np.diff(t[v])
+        rows_k.extend([k] * len(slope))
+        a.extend(f[v[:-1]] - slope * t[v[:-1]])
+        b.extend(slope)
+    return np.asarray(rows_k, dtype=int), np.asarray(a), np.asarray(b), t_min
+
+
+class EnvelopeNLP(BenchmarkNLP):
+    """The benchmark problem solved on the fuel envelope (module docstring). Shares the collocation method's data
+    and interval model (:class:`BenchmarkNLP`); its whole-cycle NLP is not built."""
+
+    def _build(self) -> None:
+        N, nx = self.cycle.n_intervals, self.nx
+        self.nz = NZ
+        self._hull = fuel_hull_rows(self, self.options.envelope_torque_points)
+        self._relaxed_model = interval_derivatives(self._relaxed_interval(), nx, NZ, 4)
+        self._integer_models = {g: interval_derivatives(self._integer_interval(g), nx, NZ, 9)
+                                for g in range(self.G + 1)}
+        self._terminal = (nx * N, KNM * self.options.alpha_kg) if self.options.terminal == "penalty" else None
+
+    # ------------------------------------------------------------------ interval models
+    def _hydraulics(self, s0, s1, xp, xm, e, T_pm, w_pm, dt, ratio):
+        """Defect and the PM's inequalities (box hypograph, pressure limit) of one interval; symbolic."""
+        truck = self.truck
+        defect, T_sh = self._interval_dynamics(s0, s1, xp, xm, e, w_pm, dt)
+        eta = truck.pm.box_efficiency
+        _, _, _, p_gas1 = self._node(s1)
+        return defect, [T_pm - ratio * eta * T_sh / KNM, T_pm - ratio * T_sh / eta / KNM,
+                        (p_gas1 - truck.max_pressure_pa) / 1e7]
+
+    def _relaxed_interval(self) -> ca.Function:
+        nx = self.nx
+        s0, s1, z, q = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx), ca.SX.sym("z", NZ), ca.SX.sym("q", 4)
+        xp, xm, T_pm, e = z[U_XP], z[U_XM], z[U_TPM], z[R_E]
+        defect, ineq = self._hydraulics(s0, s1, xp, xm, e, T_pm, q[0], q[1], q[2])
+        return ca.Function("relaxed", [s0, s1, z, q], [z[R_F], ca.vertcat(defect, *ineq, xp + xm - e)])
+
+    def _integer_interval(self, gear: int) -> ca.Function:
+        """Interval model in ``gear`` (0: stopped, idle fuel); the clutch is data (q[8])."""
+        truck, dl, eng, nx = self.truck, self.truck.driveline, self.truck.engine, self.nx
+        s0, s1, z, q = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx), ca.SX.sym("z", NZ), ca.SX.sym("q", 9)
+        xp, xm, T_pm, b, T_g = (z[i] for i in range(NZ))
+        w_pm, dt, ratio, w_prop, a_prop, T_req, f_idle, e = (q[i] for i in (0, 1, 2, 4, 5, 6, 7, 8))
+        defect, ineq = self._hydraulics(s0, s1, xp, xm, e, T_pm, w_pm, dt, ratio)
+        if gear == 0:
+            fuel, balance, limits = dt * f_idle, ca.SX(0.0), [ca.SX(0.0), ca.SX(0.0)]
+        else:
+            w_e, T_e = dl.engine_point_in_gear(w_prop, a_prop, T_g * KNM, gear, eng.idle_speed_rad_s,
+                                               truck.accessory_power_w)
+            fuel = dt * eng.fuel_rate(w_e, T_e, truck.engine_scale)
+            balance = T_g + T_pm - b - T_req
+            limits = [(T_e - eng.max_torque(w_e, truck.engine_scale)) / KNM,
+                      (w_e - eng.high_idle_speed_rad_s) / 100.0 if gear in dl.converter_gears else ca.SX(0.0)]
+        return ca.Function(f"gear{gear}", [s0, s1, z, q], [fuel, ca.vertcat(defect, balance, *ineq, *limits)])
+
+    # ------------------------------------------------------------------ bounds and solves
+    def _state_bounds(self):
+        N, nx = self.cycle.n_intervals, self.nx
+        lbS, ubS = np.zeros((nx, N + 1)), np.ones((nx, N + 1))
+        lbS[0, 0] = ubS[0, 0] = self.soc_initial
+        if nx == 2:
+            lbS[1], ubS[1] = 0.6, 1.6  # gas temperature / ambient, as in the collocation method
+            lbS[1, 0] = ubS[1, 0] = self.theta_initial
+        if self.options.terminal == "window":
+            lbS[0, N] = max(self.soc_final - self.options.window, 0.0)
+            ubS[0, N] = min(self.soc_final + self.options.window, 1.0)
+        return lbS, ubS
+
+    def _ipopt(self, problem, quiet: bool, max_iter: int) -> ca.Function:
+        o = self.options
+        extra = {} if o.acceptable_tol is None else {
+            "acceptable_tol": o.acceptable_tol, "acceptable_obj_change_tol": o.acceptable_obj_change_tol,
+            "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 15}
+        return ca.nlpsol("envelope", "ipopt", problem.nlp,
+                         {**ipopt_options(quiet, max_iter, o.tol, extra), **problem.derivatives})
+
+    def _solve_nlp(self, problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what: str, quiet: bool, max_iter: int):
+        """One IPOPT solve; returns (x, lam_g, cost, status, iterations, seconds, largest constraint or bound
+        violation of the returned point)."""
+        t0 = time.perf_counter()
+        solver = self._ipopt(problem, quiet, max_iter)
+        lbx, ubx = self._join(lbS, lbZ), self._join(ubS, ubZ)
+        if not quiet:
+            print(f"  benchmark NLP (envelope): {what}")
+        with output(quiet):
+            sol = solver(x0=np.clip(self._join(S0, Z0), lbx, ubx), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
+                         p=self.soc_final)
+        stats = solver.stats()
+        status, it = stats.get("return_status", "unknown"), int(stats.get("iter_count", 0))
+        t = time.perf_counter() - t0
+        if not quiet:
+            print(f"  benchmark NLP (envelope): {what}: cost {float(sol['f']):.3f} g, {status}, {it} iterations, "
+                  f"{t:.1f} s")
+        x, g = np.asarray(sol["x"]).ravel(), np.asarray(sol["g"]).ravel()
+        viol = float(max(np.max(np.maximum(lbg - g, 0.0), initial=0.0), np.max(np.maximum(g - ubg, 0.0), initial=0.0),
+                         np.max(np.maximum(lbx - x, 0.0), initial=0.0), np.max(np.maximum(x - ubx, 0.0), initial=0.0)))
+        return x, np.asarray(sol["lam_g"]).ravel(), float(sol["f"]), status, it, t, viol
+
+    def relaxed_problem(self):
+        """(problem, bounds (lbS, ubS, lbZ, ubZ), lbg, ubg, first guess (S0, Z0)) of step 1."""
+        N, nx = self.cycle.n_intervals, self.nx
+        rows_k, a, b, t_min = self._hull
+        nS = nx * (N + 1)
+        m = len(rows_k)
+        A = sps.coo_matrix((np.concatenate([b, -np.ones(m)]),
+                            (np.tile(np.arange(m), 2), np.concatenate([nS + NZ * rows_k + U_TPM,
+                                                                       nS + NZ * rows_k + R_F]))),
+                           shape=(m, nS + NZ * N))
+        Q = np.vstack([self.w_pm, self.cycle.dt, self.ratio, self.moving])
+        problem = build_separable(nx, NZ, [(self._relaxed_model, np.arange(N))], Q, A, self._terminal)
+        nc = problem.n_constraints
+        lbg = np.concatenate([np.tile(np.r_[np.zeros(nx), np.full(nc - nx, -np.inf)], N), np.full(m, -np.inf)])
+        ubg = np.concatenate([np.zeros(nc * N), -a])
+        lbS, ubS = self._state_bounds()
+        on = self.ratio > 0
+        lbZ, ubZ = np.zeros((NZ, N)), np.zeros((NZ, N))
+        ubZ[U_XP] = ubZ[U_XM] = np.where(on, np.inf, 0.0)  # x+ + x- <= e <= 1 bounds them
+        ubZ[R_E] = on
+        lbZ[U_TPM] = np.where(on, np.maximum(t_min, -TORQUE_LIMIT), 0.0)
+        ubZ[U_TPM] = np.where(on, TORQUE_LIMIT, 0.0)
+        idle = self.P[P_FIDLE] * self.cycle.dt
+        lbZ[R_F] = np.where(self.moving, -np.inf, idle)
+        ubZ[R_F] = np.where(self.moving, np.inf, idle)
+        S0 = np.ones((nx, N + 1))
+        S0[0] = self.soc_initial
+        if nx == 2:
+            S0[1] = self.theta_initial
+        Z0 = np.zeros((NZ, N))
+        Z0[R_F] = idle
+        return problem, (lbS, ubS, lbZ, ubZ), lbg, ubg, (S0, Z0)
+
+    def integer_problem(self, gears: np.ndarray, engaged: np.ndarray):
+        """(problem, bounds (lbS, ubS, lbZ, ubZ), lbg, ubg) with ``gears`` (0 stopped) and ``engaged`` fixed."""
+        N, nx = self.cycle.n_intervals, self.nx
+        engaged = engaged * (self.ratio > 0)
+        Q = np.vstack([self.w_pm, self.cycle.dt, self.ratio, self.moving, self.P[P_WPROP], self.P[P_APROP],
+                       self.P[P_TREQ], self.P[P_FIDLE], engaged])
+        problem = build_separable(nx, NZ, [(self._integer_models[g], np.nonzero(gears == g)[0])
+                                           for g in range(self.G + 1)], Q, None, self._terminal)
+        nc = problem.n_constraints
+        lbg = np.tile(np.r_[np.zeros(nx + 1), np.full(nc - nx - 1, -np.inf)], N)
+        ubg = np.zeros(nc * N)
+        lbS, ubS = self._state_bounds()
+        on = self.ratio > 0
+        lbZ, ubZ = np.zeros((NZ, N)), np.zeros((NZ, N))
+        ubZ[U_XP] = ubZ[U_XM] = np.where(engaged > 0, 1.0, 0.0)
+        lbZ[U_TPM], ubZ[U_TPM] = np.where(on, -TORQUE_LIMIT, 0.0), np.where(on, TORQUE_LIMIT, 0.0)
+        ubZ[I_B] = np.where(self.moving, 100.0, 0.0)
+        g = np.maximum(gears - 1, 0)
+        lbZ[I_TG] = np.where(gears > 0, self.Tg_min[g, np.arange(N)], 0.0)
+        ubZ[I_TG] = np.where(gears > 0, TORQUE_LIMIT, 0.0)
+        return problem, (lbS, ubS, lbZ, ubZ), lbg, ubg
+
+    def _integer_guess(self, S: np.ndarray, strokes: np.ndarray, T_pm_nm: np.ndarray):
+        """Controls of the integer problem for the given strokes and PM torques: the engine's path carries the rest
+        of the demand, the brake what the PM gives beyond it."""
+        Z = np.zeros((NZ, self.cycle.n_intervals))
+        Z[U_XP], Z[U_XM] = np.maximum(strokes, 0.0), np.maximum(-strokes, 0.0)
+        Z[U_TPM] = T_pm_nm / KNM
+        share = self.T_req / KNM - Z[U_TPM]
+        Z[I_TG] = np.where(self.moving, np.maximum(share, 0.0), 0.0)
+        Z[I_B] = np.where(self.moving, Z[I_TG] - share, 0.0)
+        return S, Z
+
+    def _integer(self, gears, engaged, S0, Z0, what: str, quiet: bool, max_iter: int):
+        """Integer solve with ``gears`` and ``engaged`` fixed; returns a dict of the solution (or of the failure:
+        ``ok`` False). An iterate at the iteration limit that meets every constraint to FEASIBLE_AT_LIMIT is a
+        feasible integer solution, not yet optimal for its pattern: it counts (``ok``, noted)."""
+        problem, (lbS, ubS, lbZ, ubZ), lbg, ubg = self.integer_problem(gears, engaged)
+        x, lam, cost, status, it, t, viol = self._solve_nlp(problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what,
+                                                            quiet, max_iter)
+        at_limit = status == "Maximum_Iterations_Exceeded" and viol <= FEASIBLE_AT_LIMIT
+        N, nc = self.cycle.n_intervals, problem.n_constraints
+        S, Z = self._split(x)
+        return {"ok": status in SUCCESS or at_limit, "status": status, "what": what,
+                "limit_note": (f"{what}: IPOPT {status}; its last iterate (constraint violation {viol:.1e}) was used"
+                               if at_limit else None), "cost": cost, "S": S, "Z": Z, "gears": gears.copy(),
+                "engaged": (engaged * (self.ratio > 0)).astype(float),
+                "lam": lam[: nc * N].reshape(N, nc).T[: self.nx], "fuel": np.asarray(problem.terms(x)).ravel(),
+                "iterations": it, "seconds": t}
+
+    # ------------------------------------------------------------------ the method
+    def solve(self, quiet: bool = True, x0=None) -> BenchmarkSolution:
+        """Steps 1-4 of the module docstring. Raises SolverFailure with IPOPT's status when the relaxed solve or
+        the first integer solve fails; a failed search move is recorded in ``notes``."""
+        self.notes, self.failed_seconds = [], 0.0
+        N = self.cycle.n_intervals
+        t_build = time.perf_counter()
+        problem, (lbS, ubS, lbZ, ubZ), lbg, ubg, (S0, Z0) = self.relaxed_problem()
+        self.build_seconds += time.perf_counter() - t_build
+        x, lam, relaxed_cost, status, it_relaxed, t_relaxed, _ = self._solve_nlp(
+            problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, "relaxed (fuel envelope, clutch relaxed)", quiet,
+            self.options.max_iter)
+        if status not in SUCCESS:
+            raise SolverFailure("benchmark NLP (envelope, relaxed)", status, it_relaxed)
+        S, Z = self._split(x)
+        nc = problem.n_constraints
+        relaxed_fuel = float(np.sum(Z[R_F]))
+        H, strokes, gears_c, D = self.priced_alternatives(S, lam[: nc * N].reshape(N, nc).T[: self.nx],
+                                                          Z[U_XP] - Z[U_XM])
+        H, strokes, gears_c, D = H[:, :-1], strokes[:, :-1], gears_c[:, :-1], D[:, :-1]  # the relaxed own stroke
+        H = np.where(np.arange(H.shape[1])[None, :] == 0, np.where(self.needs_pm[:, None] > 0, np.inf, H), H)
+        # the relaxed solution's summed SOC defect is zero: the choice should spend what the relaxation spends
+        j, miss = budget_choice(H, D, 0.0)
+        rows = np.arange(N)
+        gears, engaged = gears_c[rows, j], (j > 0).astype(float)
+        T_pm = self._candidate_torques(S, strokes[rows, j], engaged)
+        if not quiet:
+            print(f"  benchmark NLP (envelope): rounding at the relaxed prices: {int(engaged.sum())} intervals "
+                  f"engaged, summed SOC defect missed by {miss:.4f}")
+        best = self._integer(gears, engaged, *self._integer_guess(S, strokes[rows, j], T_pm),
+                             "integer (gears and clutch fixed)", quiet, self.options.max_iter)
+        if not best["ok"]:
+            raise SolverFailure("benchmark NLP (envelope, integer)", best["status"], best["iterations"])
+        if best["limit_note"]:
+            self.notes.append(best["limit_note"])
+        iterations, t_solve = it_relaxed + best["iterations"], t_relaxed + best["seconds"]
+        best, n_it, t = self._clutch_search(best, quiet)
+        iterations, t_solve = iterations + n_it, t_solve + t
+        ad = self.truck.accumulator
+        S, Z = best["S"], best["Z"]
+        v = acc.specific_volume_from_soc(ad, S[0])
+        T_gas = np.asarray(self._gas_temperature(v, S[1] if self.nx == 2 else None), float)
+        return BenchmarkSolution(soc=S[0], v=v, T_gas=T_gas, T_pm=Z[U_TPM] * KNM, x=Z[U_XP] - Z[U_XM],
+                                 engaged=best["engaged"], gear=np.where(self.moving, best["gears"], 0),
+                                 fuel_g=best["fuel"], total_cost=best["cost"], relaxed_cost=relaxed_cost,
+                                 relaxed_fuel_g=relaxed_fuel, rounding_passes=1, iterations=iterations,
+                                 build_seconds=self.build_seconds, solve_seconds=t_solve, status=best["status"],
+                                 notes=tuple(self.notes))
+
+    def _candidate_torques(self, S: np.ndarray, strokes: np.ndarray, engaged: np.ndarray) -> np.ndarray:
+        """PM propshaft torque [N m] of the chosen strokes at the held node states (the pricing's own value)."""
+        N = self.cycle.n_intervals
+        _, T_pm = self._candidate_function().map(N)(S[:, :-1], S[:, 1:], strokes[None, :], engaged[None, :],
+                                                    self.w_pm[None, :], self.ratio[None, :], self.cycle.dt[None, :])
+        return np.where(self.ratio > 0, np.asarray(T_pm).ravel(), 0.0)
+
+    def _clutch_search(self, best: dict, quiet: bool):
+        """Step 4: returns (best, iterations, seconds)."""
+        o, N = self.options, self.cycle.n_intervals
+        rows = np.arange(N)
+        trust, barred, accepted = o.clutch_search_trust, set(), 0
+        iterations, t_solve = 0, 0.0
+        max_iter = o.clutch_search_max_iter or o.max_iter
+        flip = None
+        for n in range(1, o.clutch_search_passes + 1):
+            if flip is None:  # priced again only after a move is accepted
+                S, Z, engaged = best["S"], best["Z"], best["engaged"]
+                own = Z[U_XP] - Z[U_XM]
+                H, strokes, gears_c, D = self.priced_alternatives(S, best["lam"], own)
+                now = np.where(engaged > 0.5, H.shape[1] - 1, 0)
+                j = np.argmin(H, axis=1)
+                with np.errstate(invalid="ignore"):  # inf - inf where nothing is possible: no gain (nan)
+                    gain = H[rows, now] - H[rows, j]
+                dsoc = np.abs(D[rows, j] - D[rows, now])
+                flip = ((j > 0) != (engaged > 0.5)) & (gain > 1e-9) & ~(self.needs_pm > 0)
+            idx = np.array([k for k in np.nonzero(flip)[0] if k not in barred], dtype=int)
+            if len(idx) == 0:
+                break
+            idx = idx[np.argsort(-gain[idx] / np.maximum(dsoc[idx], 1e-9))]
+            top = idx[trust_move(dsoc[idx], trust)]
+            gears, engaged_new = best["gears"].copy(), best["engaged"].copy()
+            engaged_new[top] = 1.0 - engaged_new[top]
+            gears[top] = gears_c[top, j[top]]
+            chosen = np.where(engaged_new > 0, own, 0.0)
+            chosen[top] = strokes[top, j[top]]
+            T_pm = best["Z"][U_TPM] * KNM
+            T_pm[top] = self._candidate_torques(S, chosen, engaged_new)[top]
+            what = (f"clutch search {n}: {len(top)} of {len(idx)} priced flips (saving {gain[top].sum():.2f} g, "
+                    f"SOC change {dsoc[top].sum():.3f})")
+            cand = self._integer(gears, engaged_new, *self._integer_guess(S, chosen, T_pm), what, quiet, max_iter)
+            iterations, t_solve = iterations + cand["iterations"], t_solve + cand["seconds"]
+            if not cand["ok"]:
+                self.notes.append(f"{what}: IPOPT {cand['status']} (move not taken)")
+            if cand["ok"] and cand["cost"] < best["cost"]:
+                if cand["limit_note"]:
+                    self.notes.append(cand["limit_note"])
+                if best["cost"] - cand["cost"] >= 0.5 * gain[top].sum():
+                    trust = min(2.0 * trust, TRUST_GROWTH * o.clutch_search_trust)
+                best, accepted, flip = cand, accepted + 1, None
+                continue
+            if len(top) == 1:
+                barred.add(int(top[0]))
+            else:
+                trust /= 2.0
+        if not quiet:
+            print(f"  benchmark NLP (envelope): clutch search: {accepted} moves accepted, cost {best['cost']:.3f} g")
+        return best, iterations, t_solve

@@ -1,0 +1,146 @@
+"""The benchmark NLP on the engine-path fuel envelope (solver.method: envelope): its tables against the engine model,
+its relaxed bound and integer result against the DP, and its failures."""
+
+import numpy as np
+import pytest
+from solution_checks import assert_integer_solution
+
+from hhv_nlp.cycles import Cycle
+from hhv_nlp.dp import DPOptions, solve_dp
+from hhv_nlp.ocp.benchmark import KNM, BenchmarkOptions, solve_benchmark
+from hhv_nlp.ocp.envelope import EnvelopeNLP, engine_fuel_table, fuel_hull_rows, lower_hull
+from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure
+from hhv_nlp.simulate import best_gear, engine_points_all_gears
+
+ENVELOPE = BenchmarkOptions(method="envelope", clutch_search_passes=16)
+
+
+@pytest.fixture(scope="module")
+def truck(hybrid_truck):
+    return hybrid_truck
+
+
+@pytest.fixture(scope="module")
+def solved(truck, launch_cycle):
+    """The envelope method and the 801-point DP on the two-launch cycle, SOC 0.3 -> 0.3."""
+    return (launch_cycle, solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3, ENVELOPE),
+            solve_dp(truck, launch_cycle, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801)))
+
+
+def test_lower_hull_keeps_the_convex_points_and_drops_the_others():
+    t = np.arange(7.0)
+    f = np.array([4.0, 3.5, 3.0, 0.5, 0.4, 1.0, 3.0])  # points 1 and 2 lie above the chord from 0 to 3
+    v = lower_hull(t, f)
+    assert v.tolist() == [0, 3, 4, 5, 6]
+    # every point on or above every hull segment's line; a convex set keeps all its points
+    for a, b in zip(v[:-1], v[1:], strict=True):
+        s = (f[b] - f[a]) / (t[b] - t[a])
+        assert np.all(f >= f[a] + s * (t - t[a]) - 1e-12)
+    assert lower_hull(t, (t - 2.5) ** 2).tolist() == list(range(7))
+
+
+def test_fuel_table_is_the_engine_models_best_gear_and_never_rises_with_pm_torque(truck, launch_cycle):
+    nlp = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, ENVELOPE)
+    T, fuel = engine_fuel_table(nlp, 41)
+    moving = nlp.moving
+    # at T_pm = 0 the engine carries the whole demand: the conventional truck's best gear, independently evaluated
+    k0 = np.argmin(np.abs(T), axis=1)
+    rate, _ = best_gear(truck, launch_cycle.v_mean, launch_cycle.accel, np.maximum(nlp.T_req, 0.0))
+    ok = moving & np.isfinite(rate)
+    assert ok.sum() > 40
+    # a running minimum can only be lower than the point itself (the brake lets more PM torque cost no more)
+    got = fuel[np.arange(len(k0)), k0][ok]
+    assert np.all(got <= rate[ok] * launch_cycle.dt[ok] + 1e-12)
+    assert np.mean(np.isclose(got, rate[ok] * launch_cycle.dt[ok], rtol=1e-12)) > 0.9
+    finite = np.where(np.isfinite(fuel), fuel, 1e30)  # inf where no gear delivers (low PM torque): first
+    assert np.all(np.diff(finite[moving], axis=1) <= 1e-12)
+    # the hull rows lie on or below every tabulated point of their interval and touch it at their ends
+    rows_k, a, b, t_min = fuel_hull_rows(nlp, 41)
+    for k in np.unique(rows_k)[::7]:
+        okk = np.isfinite(fuel[k])
+        tk, fk = T[k][okk] / KNM, fuel[k][okk]
+        for ai, bi in zip(a[rows_k == k], b[rows_k == k], strict=True):
+            line = ai + bi * tk
+            assert np.all(line <= fk + 1e-9)
+            assert np.sum(np.isclose(line, fk, rtol=0, atol=1e-9)) >= (2 if bi != 0 else 1)
+        assert t_min[k] == pytest.approx(tk.min())
+
+
+def test_relaxed_bound_is_below_the_integer_result_and_the_dp(solved):
+    c, nlp, dp = solved
+    assert_integer_solution(c, nlp, 0.3)
+    assert nlp.relaxed_cost <= dp.total_cost + 1e-9
+    assert nlp.status in SUCCESS
+
+
+def test_envelope_and_dp_agree_on_a_short_cycle(solved):
+    """Same model and step rule as the 801-point DP; the tolerance is the issue's adiabatic 0.5 %. Measured
+    (2026-12-16): docs/benchmark.md, "The envelope method"."""
+    c, nlp, dp = solved
+    gap = nlp.total_cost / dp.total_cost - 1.0
+    assert abs(gap) <= 0.005  # below the DP is possible: the DP interpolates its grids
+
+
+def test_integer_fuel_is_the_engine_model_at_the_solutions_gear_and_torque(truck, solved):
+    """Per interval, the integer NLP's fuel is the engine map at the gear it reports and the engine's share of the
+    demand (T_req - T_pm, braked below zero), evaluated outside the NLP."""
+    c, nlp, _ = solved
+    model = EnvelopeNLP(truck, c, "adiabatic", 0.3, 0.3, ENVELOPE)
+    share = np.maximum(model.T_req - nlp.T_pm, 0.0)
+    w_e, T_e, _, _ = engine_points_all_gears(truck, c.v_mean, c.accel, share)
+    moving = model.moving
+    k = np.nonzero(moving)[0]
+    g = nlp.gear[k] - 1
+    rate = truck.engine.fuel_rate(w_e[g, k], T_e[g, k], truck.engine_scale)
+    np.testing.assert_allclose(nlp.fuel_g[k], rate * c.dt[k], rtol=1e-5, atol=1e-6)
+
+
+def test_thermal_envelope_and_thermal_dp_agree_on_a_short_cycle(truck, launch_cycle):
+    """The issue's thermal tolerance is 1 %."""
+    c = launch_cycle
+    nlp = solve_benchmark(truck, c, "thermal", 0.3, 0.3, ENVELOPE)
+    dp = solve_dp(truck, c, "thermal", 0.3, 0.3, DPOptions(soc_points=201, temperature_points=21))
+    assert abs(nlp.total_cost / dp.total_cost - 1.0) <= 0.01
+    assert np.max(np.abs(nlp.T_gas - dp.T_gas)) < 10.0
+
+
+def test_envelope_reports_an_unreachable_final_soc_with_ipopt_status(truck):
+    c = Cycle("tiny", np.arange(7.0), np.array([0, 1, 2, 3, 2.5, 1, 0.0]), np.zeros(7), np.full(7, "secondary"))
+    with pytest.raises(SolverFailure, match="IPOPT status (Infeasible_Problem_Detected|Restoration_Failed)"):
+        solve_benchmark(truck, c, "isothermal", 0.0, 1.0,
+                        BenchmarkOptions(method="envelope", terminal="window", window=0.01))
+
+
+def test_cli_envelope_writes_relaxed_and_integer_results(solve_cli, tmp_path):
+    (tmp_path / "c.csv").write_text("time_s,speed_mps\n" + "".join(f"{t},{v}\n" for t, v in enumerate(
+        [0, 0.8, 1.6, 2.4, 3.2, 4.0, 4.0, 3.0, 2.0, 1.0, 0.0])))
+    s, _ = solve_cli("name: b\ntask: benchmark\npowertrain: hybrid\ncycle: c.csv\nmodel:\n  accumulator: thermal\n"
+                     "soc:\n  initial: 0.4\n  final: 0.4\nsolver:\n  method: envelope\n")
+    assert s["controller"] == "direct-collocation NLP (fuel envelope)"
+    assert s["solver"]["status"] in SUCCESS and s["options"]["method"] == "envelope"
+    assert s["relaxed_cost_g"] <= s["integer_cost_g"] + 1e-9
+
+
+@pytest.mark.parametrize("violation, taken", [(0.0, True), (1e-3, False)])
+def test_a_search_move_at_its_iteration_limit_counts_only_when_feasible(truck, launch_cycle, violation, taken):
+    """Every search re-solve is reported as stopped at its iteration limit with the given constraint violation:
+    a feasible one is a valid integer solution and is taken when cheaper (noted); an infeasible one never."""
+    nlp = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, ENVELOPE)
+    real, calls = nlp._solve_nlp, []
+
+    def at_limit(*args, **kw):
+        x, lam, cost, status, it, t, viol = real(*args, **kw)
+        calls.append(cost)
+        if len(calls) > 2:  # the relaxed and the first integer solve as they are
+            return x, lam, cost, "Maximum_Iterations_Exceeded", it, t, max(viol, violation)
+        return x, lam, cost, status, it, t, viol
+
+    nlp._solve_nlp = at_limit
+    sol = nlp.solve()
+    first = calls[1]
+    if taken:
+        assert sol.total_cost < first and sol.total_cost == pytest.approx(min(calls[1:]))
+        assert any("its last iterate" in n for n in sol.notes)
+    else:
+        assert sol.total_cost == first
+        assert sum("move not taken" in n for n in sol.notes) == len(calls) - 2
