@@ -115,9 +115,11 @@ def test_cli_envelope_writes_relaxed_and_integer_results(solve_cli, tmp_path):
     (tmp_path / "c.csv").write_text("time_s,speed_mps\n" + "".join(f"{t},{v}\n" for t, v in enumerate(
         [0, 0.8, 1.6, 2.4, 3.2, 4.0, 4.0, 3.0, 2.0, 1.0, 0.0])))
     s, _ = solve_cli("name: b\ntask: benchmark\npowertrain: hybrid\ncycle: c.csv\nmodel:\n  accumulator: thermal\n"
-                     "soc:\n  initial: 0.4\n  final: 0.4\nsolver:\n  method: envelope\n")
+                     "soc:\n  initial: 0.4\n  final: 0.4\nsolver:\n  method: envelope\n"
+                     "  transcription: hermite_simpson\n")
     assert s["controller"] == "direct-collocation NLP (fuel envelope)"
     assert s["solver"]["status"] in SUCCESS and s["options"]["method"] == "envelope"
+    assert s["options"]["transcription"] == "hermite_simpson"
     assert s["relaxed_cost_g"] <= s["integer_cost_g"] + 1e-9
 
 
@@ -144,3 +146,10 @@ def test_a_search_move_at_its_iteration_limit_counts_only_when_feasible(truck, l
     else:
         assert sol.total_cost == first
         assert sum("move not taken" in n for n in sol.notes) == len(calls) - 2
+
+
+def test_a_cycle_the_truck_cannot_follow_is_reported(truck):
+    c = Cycle("steep", np.arange(5.0), np.array([0.0, 3.0, 8.0, 14.0, 20.0]), np.zeros(5), np.full(5, "default"))
+    with pytest.raises(SolverFailure, match="cycle_not_followable") as exc:
+        solve_benchmark(truck, c, "isothermal", 0.5, 0.5, ENVELOPE)
+    assert "t = " in str(exc.value)

@@ -114,12 +114,17 @@ def engine_fuel_table(nlp: BenchmarkNLP, n_points: int) -> tuple[np.ndarray, np.
 def fuel_hull_rows(nlp: BenchmarkNLP, n_points: int):
     """The hull of :func:`engine_fuel_table` as rows fuel_k >= a + b T_pm [g, kN m].
 
-    Returns (interval of each row, a, b, lowest PM torque [kN m] at which some gear delivers the engine's share)."""
+    Returns (interval of each row, a, b, lowest PM torque [kN m] at which some gear delivers the engine's share).
+    Raises SolverFailure (``cycle_not_followable``) where no PM torque in the table lets a gear deliver the rest."""
     T, fuel = engine_fuel_table(nlp, n_points)
     rows_k, a, b = [], [], []
     t_min = np.zeros(nlp.cycle.n_intervals)
     for k in np.nonzero(nlp.moving)[0]:
         ok = np.isfinite(fuel[k])
+        if not ok.any():
+            raise SolverFailure(f"benchmark NLP (envelope; interval at t = {nlp.cycle.time_s[k]:g} s: no gear delivers "
+                                "the engine's share even beside the PM's full torque at the pressure limit)",
+                                "cycle_not_followable")
         t, first = np.unique(T[k][ok] / KNM, return_index=True)
         f = fuel[k][ok][first]
         v = lower_hull(t, f)
