@@ -153,3 +153,19 @@ def test_a_cycle_the_truck_cannot_follow_is_reported(truck):
     with pytest.raises(SolverFailure, match="cycle_not_followable") as exc:
         solve_benchmark(truck, c, "isothermal", 0.5, 0.5, ENVELOPE)
     assert "t = " in str(exc.value)
+
+
+def test_hull_rows_of_intervals_where_the_pm_is_declutched_are_constants(truck, fmtv_cycle):
+    """Above the two-speed box's last speed the PM is not connected: one feasible torque (zero), one constant row,
+    the engine-only fuel; every moving interval has at least one row."""
+    c = fmtv_cycle.window(1300, 1500)  # the highway part: the box declutches the PM from about 1403 s
+    nlp = EnvelopeNLP(truck, c, "adiabatic", 0.5, 0.5, ENVELOPE)
+    rows_k, a, b, t_min = fuel_hull_rows(nlp, 21)
+    assert len(rows_k) == len(a) == len(b)
+    off = np.nonzero(nlp.moving & (nlp.ratio == 0))[0]
+    assert len(off) > 0
+    rate, _ = best_gear(truck, c.v_mean[off], c.accel[off], np.maximum(nlp.T_req[off], 0.0))
+    for k, r in zip(off, rate, strict=True):
+        assert np.count_nonzero(rows_k == k) == 1 and b[rows_k == k][0] == 0.0 and t_min[k] == 0.0
+        assert a[rows_k == k][0] == pytest.approx(r * c.dt[k])
+    assert set(np.nonzero(nlp.moving)[0]) == set(rows_k)

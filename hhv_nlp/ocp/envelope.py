@@ -129,12 +129,13 @@ def fuel_hull_rows(nlp: BenchmarkNLP, n_points: int):
         f = fuel[k][ok][first]
         v = lower_hull(t, f)
         t_min[k] = t[v[0]]
-        if len(v) == 1:  # a single feasible torque (the PM not connected): a constant
-            rows_k.append(k), a.append(f[v[0]]), b.append(0.0)
-            continue
-        slope = np.diff(f[v]) / np.diff(t[v])
+        if len(v) > 1:
+            slope = np.diff(f[v]) / np.diff(t[v])
+            intercept = f[v[:-1]] - slope * t[v[:-1]]
+        else:  # a single feasible torque (the PM not connected): a constant row
+            slope, intercept = np.zeros(1), f[v]
         rows_k.extend([k] * len(slope))
-        a.extend(f[v[:-1]] - slope * t[v[:-1]])
+        a.extend(intercept)
         b.extend(slope)
     return np.asarray(rows_k, dtype=int), np.asarray(a), np.asarray(b), t_min
 
