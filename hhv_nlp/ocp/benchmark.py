@@ -77,6 +77,10 @@ Integer decisions, in six steps:
    window is priced as paying, the whole cycle is re-solved with the best solution's integers (up to n times,
    each a pass), and one that pays re-prices and opens every window again.
 
+``method: envelope`` solves the same problem another way, in minutes (:mod:`hhv_nlp.ocp.envelope`: the relaxation
+on each interval's engine-path fuel envelope, rounding at its prices, integer solves with 5 controls per interval,
+and the clutch search of step 5); it shares this module's data and interval model.
+
 With ``search_from`` (a results folder, e.g. an earlier NLP result on the same cycle) steps 1-4 are skipped: the
 integer problem is solved with that result's gears and clutch fixed, from its trajectory, and step 5 goes on
 from there (then step 6; the relaxed figures are then nan, null in the results).
@@ -322,6 +326,8 @@ class BenchmarkNLP:
     def __init__(self, truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
                  soc_final: float | None = None, options: BenchmarkOptions = BenchmarkOptions(),
                  gas_temperature_initial_k: float | None = None, final_state: np.ndarray | None = None):
+        if options.method not in ("collocation", "envelope"):
+            raise ValueError(f"unknown method {options.method!r}; expected one of ('collocation', 'envelope')")
         if options.clutch_search_moves not in SEARCH_MOVES:
             raise ValueError(f"unknown clutch_search_moves {options.clutch_search_moves!r}; expected one of "
                              f"{SEARCH_MOVES}")
