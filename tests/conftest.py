@@ -19,6 +19,14 @@ def hybrid_truck(fmtv_vehicle):
 
 
 @pytest.fixture(scope="session")
+def thermal_dp_on_launches(hybrid_truck, launch_cycle):
+    """The 201 x 21 thermal DP on the two-launch cycle, SOC 0.3 -> 0.3 (for the tests of both NLP methods)."""
+    from hhv_nlp.dp import DPOptions, solve_dp
+
+    return solve_dp(hybrid_truck, launch_cycle, "thermal", 0.3, 0.3, DPOptions(soc_points=201, temperature_points=21))
+
+
+@pytest.fixture(scope="session")
 def conventional_truck(fmtv_vehicle):
     d = dict(fmtv_vehicle["design"])
     d["engine_scale"] = 1.0

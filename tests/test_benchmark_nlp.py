@@ -99,11 +99,10 @@ def test_thermal_fidelity_solves_and_heats_the_gas(truck, launch_cycle):
     assert sol.T_gas[0] == pytest.approx(T_amb)
 
 
-def test_thermal_nlp_and_thermal_dp_agree_on_a_short_cycle(truck, launch_cycle):
+def test_thermal_nlp_and_thermal_dp_agree_on_a_short_cycle(truck, launch_cycle, thermal_dp_on_launches):
     """The issue's thermal tolerance is 1 %; measured 0.4 % against the 401 x 41 DP (docs/benchmark.md)."""
-    c = launch_cycle
-    nlp = solve_benchmark(truck, c, "thermal", 0.3, 0.3, BenchmarkOptions())
-    dp = solve_dp(truck, c, "thermal", 0.3, 0.3, DPOptions(soc_points=201, temperature_points=21))
+    nlp = solve_benchmark(truck, launch_cycle, "thermal", 0.3, 0.3, BenchmarkOptions())
+    dp = thermal_dp_on_launches
     assert abs(nlp.total_cost / dp.total_cost - 1.0) <= 0.01
     assert np.max(np.abs(nlp.T_gas - dp.T_gas)) < 10.0  # both heat and cool the gas alike
 

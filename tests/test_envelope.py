@@ -95,11 +95,10 @@ def test_integer_fuel_is_the_engine_model_at_the_solutions_gear_and_torque(truck
     np.testing.assert_allclose(nlp.fuel_g[k], rate * c.dt[k], rtol=1e-5, atol=1e-6)
 
 
-def test_thermal_envelope_and_thermal_dp_agree_on_a_short_cycle(truck, launch_cycle):
+def test_thermal_envelope_and_thermal_dp_agree_on_a_short_cycle(truck, launch_cycle, thermal_dp_on_launches):
     """The issue's thermal tolerance is 1 %."""
-    c = launch_cycle
-    nlp = solve_benchmark(truck, c, "thermal", 0.3, 0.3, ENVELOPE)
-    dp = solve_dp(truck, c, "thermal", 0.3, 0.3, DPOptions(soc_points=201, temperature_points=21))
+    nlp = solve_benchmark(truck, launch_cycle, "thermal", 0.3, 0.3, ENVELOPE)
+    dp = thermal_dp_on_launches
     assert abs(nlp.total_cost / dp.total_cost - 1.0) <= 0.01
     assert np.max(np.abs(nlp.T_gas - dp.T_gas)) < 10.0
 
