@@ -30,8 +30,14 @@ from hhv_nlp.cycles import load_cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.engine import MAP_FITS
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.benchmark import SEARCH_MOVES, BenchmarkNLP, BenchmarkOptions, read_warm_start, solve_benchmark
-from hhv_nlp.ocp.envelope import SOLVE_METHODS
+from hhv_nlp.ocp.benchmark import (
+    SEARCH_MOVES,
+    SOLVE_METHODS,
+    BenchmarkNLP,
+    BenchmarkOptions,
+    read_warm_start,
+    solve_benchmark,
+)
 from hhv_nlp.ocp.ipopt import SolverFailure
 from hhv_nlp.problem import load_problem
 

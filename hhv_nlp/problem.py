@@ -18,8 +18,8 @@ from hhv_nlp.cycles import BUILTIN_CYCLES, Cycle, CycleError, load_cycle
 from hhv_nlp.data import data_path
 from hhv_nlp.models.accumulator import FIDELITIES
 from hhv_nlp.models.engine import MAP_FITS
-from hhv_nlp.ocp.benchmark import RELAXED_RETRIES, SEARCH_MOVES, read_warm_start
-from hhv_nlp.ocp.envelope import ENVELOPE_UNUSED, SOLVE_METHODS
+from hhv_nlp.ocp.benchmark import RELAXED_RETRIES, SEARCH_MOVES, SOLVE_METHODS, read_warm_start
+from hhv_nlp.ocp.envelope import ENVELOPE_UNUSED
 from hhv_nlp.schema import REQUIRED, Field, ProblemError, validate
 
 # Table 1 of the paper: design variables and their bounds.

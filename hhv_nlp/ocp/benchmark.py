@@ -119,6 +119,7 @@ WINDOW_BUDGET_MISS = 0.01  # a window move whose choice misses the window's SOC 
 # statuses of a relaxed solve that a different start can cure (not Infeasible_Problem_Detected: the problem's own)
 RETRY_STATUSES = ("Restoration_Failed", "Maximum_Iterations_Exceeded", "Error_In_Step_Computation",
                   "Invalid_Number_Detected", "Search_Direction_Becomes_Too_Small")
+SOLVE_METHODS = ("collocation", "envelope")  # option method (envelope: hhv_nlp/ocp/envelope.py)
 TRUST_GROWTH = 4.0  # the clutch search's trust radius grows up to this multiple of clutch_search_trust
 LOCAL_PROBLEMS = 8  # window re-solves with a margin: this many sub-cycle NLPs are kept for reuse
 P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE = range(8)
@@ -326,8 +327,8 @@ class BenchmarkNLP:
     def __init__(self, truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
                  soc_final: float | None = None, options: BenchmarkOptions = BenchmarkOptions(),
                  gas_temperature_initial_k: float | None = None, final_state: np.ndarray | None = None):
-        if options.method not in ("collocation", "envelope"):
-            raise ValueError(f"unknown method {options.method!r}; expected one of ('collocation', 'envelope')")
+        if options.method not in SOLVE_METHODS:
+            raise ValueError(f"unknown method {options.method!r}; expected one of {SOLVE_METHODS}")
         if options.clutch_search_moves not in SEARCH_MOVES:
             raise ValueError(f"unknown clutch_search_moves {options.clutch_search_moves!r}; expected one of "
                              f"{SEARCH_MOVES}")
@@ -529,9 +530,10 @@ class BenchmarkNLP:
     def _join(self, S: np.ndarray, Z: np.ndarray) -> np.ndarray:
         return np.concatenate([S.T.ravel(), Z.T.ravel()])
 
-    def bounds(self, gears: np.ndarray | None = None, engaged: np.ndarray | None = None):
-        """(lbx, ubx); with ``gears`` and ``engaged`` given, the integer decisions are fixed."""
-        N, nx, G = self.cycle.n_intervals, self.nx, self.G
+    def state_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lbS, ubS), each (nx, N+1): SOC in [0, 1] (and T / T_amb in [0.6, 1.6]), the initial state fixed, and
+        the final one by ``final_state`` or the terminal window."""
+        N, nx = self.cycle.n_intervals, self.nx
         lbS, ubS = np.zeros((nx, N + 1)), np.ones((nx, N + 1))
         lbS[0, 0] = ubS[0, 0] = self.soc_initial
         if nx == 2:
@@ -542,6 +544,12 @@ class BenchmarkNLP:
         elif self.options.terminal == "window":
             lbS[0, N] = max(self.soc_final - self.options.window, 0.0)
             ubS[0, N] = min(self.soc_final + self.options.window, 1.0)
+        return lbS, ubS
+
+    def bounds(self, gears: np.ndarray | None = None, engaged: np.ndarray | None = None):
+        """(lbx, ubx); with ``gears`` and ``engaged`` given, the integer decisions are fixed."""
+        N, G = self.cycle.n_intervals, self.G
+        lbS, ubS = self.state_bounds()
         lbZ, ubZ = np.zeros((self.nz, N)), np.zeros((self.nz, N))
         pm_on = self.ratio > 0
         # Upper bounds implied by other constraints are left out (x+ + x- <= e <= 1 and sum w = 1, w >= 0): an
@@ -633,15 +641,19 @@ class BenchmarkNLP:
         return self._join(S, Z)
 
     # ------------------------------------------------------------------ solving
+    def ipopt_settings(self, quiet: bool, max_iter: int) -> dict:
+        """IPOPT's options for a solve of at most ``max_iter`` iterations: the tolerance and, when
+        ``acceptable_tol`` is set, the acceptable stop (options docstring)."""
+        o = self.options
+        extra = {} if o.acceptable_tol is None else {
+            "acceptable_tol": o.acceptable_tol, "acceptable_obj_change_tol": o.acceptable_obj_change_tol,
+            "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 15}
+        return ipopt_options(quiet, max_iter, o.tol, extra)
+
     def _solver(self, max_iter: int):
         """The IPOPT instance stopping after ``max_iter`` iterations (built on first use, then kept)."""
         if max_iter not in self._ipopts:
-            o = self.options
-            extra = {} if o.acceptable_tol is None else {
-                "acceptable_tol": o.acceptable_tol, "acceptable_obj_change_tol": o.acceptable_obj_change_tol,
-                "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 15}
-            self._ipopts[max_iter] = ca.nlpsol("benchmark", "ipopt", self._nlp,
-                                               ipopt_options(False, max_iter, o.tol, extra))
+            self._ipopts[max_iter] = ca.nlpsol("benchmark", "ipopt", self._nlp, self.ipopt_settings(False, max_iter))
         return self._ipopts[max_iter]
 
     def _run(self, x0, lbx, ubx, what: str, quiet: bool, eps: float | None = None, max_iter: int | None = None,
@@ -677,11 +689,14 @@ class BenchmarkNLP:
         if not quiet:
             print(f"  benchmark NLP: {text}{printed_suffix}")
 
-    def _violation(self, sol, lbx, ubx) -> float:
-        """Largest violation of a constraint or bound at a solver's returned point."""
+    def _violation(self, sol, lbx, ubx, lbg=None, ubg=None) -> float:
+        """Largest violation of a constraint or bound at a solver's returned point (constraint bounds ``lbg``,
+        ``ubg``: this NLP's unless given)."""
+        lbg = self.lbg if lbg is None else lbg
+        ubg = self.ubg if ubg is None else ubg
         g, x = np.asarray(sol["g"]).ravel(), np.asarray(sol["x"]).ravel()
-        return float(max(np.max(np.maximum(self.lbg - g, 0.0), initial=0.0),
-                         np.max(np.maximum(g - self.ubg, 0.0), initial=0.0),
+        return float(max(np.max(np.maximum(lbg - g, 0.0), initial=0.0),
+                         np.max(np.maximum(g - ubg, 0.0), initial=0.0),
                          np.max(np.maximum(lbx - x, 0.0), initial=0.0), np.max(np.maximum(x - ubx, 0.0), initial=0.0)))
 
     def best_gears(self, T_pm: np.ndarray, brake: np.ndarray, fallback: np.ndarray) -> np.ndarray:

@@ -53,11 +53,10 @@ from hhv_nlp.ocp.benchmark import (
     budget_choice,
     trust_move,
 )
-from hhv_nlp.ocp.ipopt import SolverFailure, ipopt_options, output
+from hhv_nlp.ocp.ipopt import SolverFailure, output
 from hhv_nlp.ocp.separable import build_separable, interval_derivatives
 from hhv_nlp.simulate import best_gear
 
-SOLVE_METHODS = ("collocation", "envelope")  # option solver.method
 # options of the collocation method that the envelope method has no use for, with their defaults: a problem file
 # that sets one is told so instead of having it ignored (it solves from a flat start, has no continuation, window
 # search or search_from)
@@ -189,31 +188,12 @@ class EnvelopeNLP(BenchmarkNLP):
         return ca.Function(f"gear{gear}", [s0, s1, z, q], [fuel, ca.vertcat(defect, balance, *ineq, *limits)])
 
     # ------------------------------------------------------------------ bounds and solves
-    def _state_bounds(self):
-        N, nx = self.cycle.n_intervals, self.nx
-        lbS, ubS = np.zeros((nx, N + 1)), np.ones((nx, N + 1))
-        lbS[0, 0] = ubS[0, 0] = self.soc_initial
-        if nx == 2:
-            lbS[1], ubS[1] = 0.6, 1.6  # gas temperature / ambient, as in the collocation method
-            lbS[1, 0] = ubS[1, 0] = self.theta_initial
-        if self.options.terminal == "window":
-            lbS[0, N] = max(self.soc_final - self.options.window, 0.0)
-            ubS[0, N] = min(self.soc_final + self.options.window, 1.0)
-        return lbS, ubS
-
-    def _ipopt(self, problem, quiet: bool, max_iter: int) -> ca.Function:
-        o = self.options
-        extra = {} if o.acceptable_tol is None else {
-            "acceptable_tol": o.acceptable_tol, "acceptable_obj_change_tol": o.acceptable_obj_change_tol,
-            "acceptable_constr_viol_tol": 1e-6, "acceptable_iter": 15}
-        return ca.nlpsol("envelope", "ipopt", problem.nlp,
-                         {**ipopt_options(quiet, max_iter, o.tol, extra), **problem.derivatives})
-
     def _solve_nlp(self, problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what: str, quiet: bool, max_iter: int):
         """One IPOPT solve; returns (x, lam_g, cost, status, iterations, seconds, largest constraint or bound
         violation of the returned point)."""
         t0 = time.perf_counter()
-        solver = self._ipopt(problem, quiet, max_iter)
+        solver = ca.nlpsol("envelope", "ipopt", problem.nlp, {**self.ipopt_settings(quiet, max_iter),
+                                                             **problem.derivatives})
         lbx, ubx = self._join(lbS, lbZ), self._join(ubS, ubZ)
         if not quiet:
             print(f"  benchmark NLP (envelope): {what}")
@@ -226,10 +206,8 @@ class EnvelopeNLP(BenchmarkNLP):
         if not quiet:
             print(f"  benchmark NLP (envelope): {what}: cost {float(sol['f']):.3f} g, {status}, {it} iterations, "
                   f"{t:.1f} s")
-        x, g = np.asarray(sol["x"]).ravel(), np.asarray(sol["g"]).ravel()
-        viol = float(max(np.max(np.maximum(lbg - g, 0.0), initial=0.0), np.max(np.maximum(g - ubg, 0.0), initial=0.0),
-                         np.max(np.maximum(lbx - x, 0.0), initial=0.0), np.max(np.maximum(x - ubx, 0.0), initial=0.0)))
-        return x, np.asarray(sol["lam_g"]).ravel(), float(sol["f"]), status, it, t, viol
+        return (np.asarray(sol["x"]).ravel(), np.asarray(sol["lam_g"]).ravel(), float(sol["f"]), status, it, t,
+                self._violation(sol, lbx, ubx, lbg, ubg))
 
     def relaxed_problem(self):
         """(problem, bounds (lbS, ubS, lbZ, ubZ), lbg, ubg, first guess (S0, Z0)) of step 1."""
@@ -246,7 +224,7 @@ class EnvelopeNLP(BenchmarkNLP):
         nc = problem.n_constraints
         lbg = np.concatenate([np.tile(np.r_[np.zeros(nx), np.full(nc - nx, -np.inf)], N), np.full(m, -np.inf)])
         ubg = np.concatenate([np.zeros(nc * N), -a])
-        lbS, ubS = self._state_bounds()
+        lbS, ubS = self.state_bounds()
         on = self.ratio > 0
         lbZ, ubZ = np.zeros((NZ, N)), np.zeros((NZ, N))
         ubZ[U_XP] = ubZ[U_XM] = np.where(on, np.inf, 0.0)  # x+ + x- <= e <= 1 bounds them
@@ -275,7 +253,7 @@ class EnvelopeNLP(BenchmarkNLP):
         nc = problem.n_constraints
         lbg = np.tile(np.r_[np.zeros(nx + 1), np.full(nc - nx - 1, -np.inf)], N)
         ubg = np.zeros(nc * N)
-        lbS, ubS = self._state_bounds()
+        lbS, ubS = self.state_bounds()
         on = self.ratio > 0
         lbZ, ubZ = np.zeros((NZ, N)), np.zeros((NZ, N))
         ubZ[U_XP] = ubZ[U_XM] = np.where(engaged > 0, 1.0, 0.0)
