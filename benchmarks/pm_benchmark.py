@@ -11,6 +11,8 @@
                                                   # the NLP with another result's gears and clutch fixed
     python benchmarks/pm_benchmark.py dp-grids --full --cycles fmtv --fidelity adiabatic   # DP grid refinement
     python benchmarks/pm_benchmark.py build --problem problems/nlp_benchmark_thermal.yaml   # NLP build seconds
+    python benchmarks/pm_benchmark.py solve-time --problem problems/nlp_benchmark_envelope_thermal.yaml --repeat 5
+                                                  # hhv-nlp solve timed, one process per run
 
 Record the printed tables in docs/benchmark.md and docs/benchmarks.md with the date.
 """
@@ -18,11 +20,13 @@ Record the printed tables in docs/benchmark.md and docs/benchmarks.md with the d
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import resource
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -31,6 +35,7 @@ from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.engine import MAP_FITS
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.ocp.benchmark import (
+    ROUNDING_BUDGETS,
     SEARCH_MOVES,
     SOLVE_METHODS,
     BenchmarkNLP,
@@ -215,11 +220,41 @@ def build_time(problem: str) -> None:
     print(f"| {problem} | {p.cycle.n_intervals} | {nlp._X.shape[0]} | {t_build:.1f} | {t_more:.1f} |", flush=True)
 
 
+def solve_times(problem: str, repeat: int) -> None:
+    """``hhv-nlp solve PROBLEM --quiet`` ``repeat`` times, each in its own process into a scratch folder: the
+    build and solve seconds it reports, their sum, the process's wall time and peak memory, and its fuel."""
+    import json
+    import shutil
+    import tempfile
+
+    totals = []
+    for n in range(1, repeat + 1):
+        out = Path(tempfile.mkdtemp(prefix="hhv_solve_time_"))
+        try:
+            t0 = time.perf_counter()
+            run = subprocess.run([sys.executable, "-m", "hhv_nlp.cli", "solve", problem, "--out", str(out / "r"),
+                                  "--quiet"], capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            if run.returncode != 0:
+                raise SystemExit(f"run {n}: hhv-nlp solve failed (exit {run.returncode}): {run.stderr.strip()}")
+            s = json.loads((out / "r" / "summary.json").read_text())
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+        peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 2**20  # the largest child so far [GiB]
+        build, solve = s["solver"]["build_seconds"], s["solver"]["solve_seconds"]
+        totals.append(build + solve)
+        print(f"| {n} | {build:.2f} | {solve:.2f} | **{build + solve:.2f}** | {wall:.1f} | {peak:.2f} | "
+              f"{1000 * s['fuel_kg']:.2f} | {s['solver']['status']} |", flush=True)
+    print(f"build + solve over {repeat} runs: median {np.median(totals):.2f} s, max {max(totals):.2f} s")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case", "dp-grids", "integers", "build",
-                                           "window-margins"))
-    ap.add_argument("--problem", default="problems/nlp_benchmark.yaml", help="integers, build: the NLP's problem file")
+                                           "window-margins", "solve-time"))
+    ap.add_argument("--problem", default="problems/nlp_benchmark.yaml",
+                    help="integers, build, solve-time: the NLP's problem file")
+    ap.add_argument("--repeat", type=int, default=5, help="solve-time: runs, one process each")
     ap.add_argument("--result", default="results/dp_benchmark",
                     help="integers: the folder whose integers are fixed; window-margins: the search's start")
     ap.add_argument("--margins", nargs="+", default=["30", "full"],
@@ -229,6 +264,8 @@ def main() -> None:
                     help="agreement: first trust radius of the clutch search (summed SOC change)")
     ap.add_argument("--method", choices=SOLVE_METHODS, default="collocation",
                     help="agreement: the NLP's solver.method (envelope: hhv_nlp/ocp/envelope.py)")
+    ap.add_argument("--envelope-rounding", choices=ROUNDING_BUDGETS, default=BenchmarkOptions.envelope_rounding,
+                    help="agreement, envelope: the rounding's SOC budget (solver.envelope_rounding)")
     ap.add_argument("--case", nargs=3, default=None)
     ap.add_argument("--cycles", nargs="*", default=None, choices=list(WINDOWS),
                     help="only these cycles of the window list, in this order")
@@ -266,7 +303,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.what == "agreement":
         print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
-        search = dict(method=args.method, clutch_search_passes=args.search_passes,
+        search = dict(method=args.method, envelope_rounding=args.envelope_rounding,
+                      clutch_search_passes=args.search_passes,
                       clutch_search_trust=args.search_trust, clutch_search_moves=args.search_moves,
                       clutch_search_max_iter=args.search_max_iter, warm_start=args.warm_start,
                       window_search_passes=args.window_passes, window_search_length=args.window_length,
@@ -275,7 +313,8 @@ def main() -> None:
                       clutch_smoothing=tuple(args.clutch_smoothing))
         opts = BenchmarkOptions(**search) if args.acceptable_tol is None else BenchmarkOptions(
             acceptable_tol=args.acceptable_tol, max_iter=5000, **search)
-        print(f"method: {args.method}; engine map: {args.engine_map}; clutch search: {args.search_passes} passes, "
+        print(f"method: {args.method} (envelope rounding per {args.envelope_rounding}); engine map: "
+              f"{args.engine_map}; clutch search: {args.search_passes} passes, "
               f"{args.search_moves} moves, "
               f"re-solves capped at {args.search_max_iter or opts.max_iter} iterations; window search: "
               f"{args.window_passes} passes of {args.window_length} intervals, margin "
@@ -305,6 +344,13 @@ def main() -> None:
         print("|---|---|---|---|---|---|---|")
         window_margins(args.problem, args.result, args.window_passes or 10, args.margins, args.search_max_iter,
                        args.window_polish)
+    elif args.what == "solve-time":
+        print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, python "
+              f"{platform.python_version()}; {args.problem}")
+        print("| run | build [s] | solve [s] | build + solve [s] | process wall [s] | peak memory [GiB] | fuel [g] "
+              "| IPOPT |")
+        print("|---|---|---|---|---|---|---|---|")
+        solve_times(args.problem, args.repeat)
     elif args.what == "build":
         print("| problem | intervals | variables | build [s] | one more IPOPT instance [s] |")
         print("|---|---|---|---|---|")

@@ -18,7 +18,14 @@ from hhv_nlp.cycles import BUILTIN_CYCLES, Cycle, CycleError, load_cycle
 from hhv_nlp.data import data_path
 from hhv_nlp.models.accumulator import FIDELITIES
 from hhv_nlp.models.engine import MAP_FITS
-from hhv_nlp.ocp.benchmark import RELAXED_RETRIES, SEARCH_MOVES, SOLVE_METHODS, read_warm_start
+from hhv_nlp.ocp.benchmark import (
+    RELAXED_RETRIES,
+    ROUNDING_BUDGETS,
+    SEARCH_MOVES,
+    SOLVE_METHODS,
+    BenchmarkOptions,
+    read_warm_start,
+)
 from hhv_nlp.ocp.envelope import ENVELOPE_UNUSED
 from hhv_nlp.schema import REQUIRED, Field, ProblemError, validate
 
@@ -335,6 +342,7 @@ DP_SPEC = {
 BENCHMARK_SPEC = {
     "method": Field("str", "collocation", choices=SOLVE_METHODS),  # envelope: hhv_nlp/ocp/envelope.py
     "envelope_torque_points": Field("int", 161, lo=3, hi=5001),
+    "envelope_rounding": Field("str", "braking", choices=ROUNDING_BUDGETS),
     "transcription": Field("str", "trapezoidal", choices=("trapezoidal", "hermite_simpson")),
     "terminal": Field("str", "penalty", choices=("penalty", "window")),
     "alpha_kg": Field("number", 50.0, lo=0.0),
@@ -403,6 +411,11 @@ def _solver_options(p: dict, design: dict, src: str) -> dict:
                 if o[key] != default:
                     raise ProblemError(f"{src}: key 'solver.{key}': not used by solver.method envelope (expected "
                                        f"{default!r} or the key left out; docs/benchmark.md)")
+        else:
+            for key in ("envelope_torque_points", "envelope_rounding"):
+                if o[key] != getattr(BenchmarkOptions, key):
+                    raise ProblemError(f"{src}: key 'solver.{key}': used only by solver.method envelope (this file "
+                                       f"solves by {o['method']}; docs/benchmark.md)")
         if p["powertrain"] != "hybrid":
             raise ProblemError(f"{src}: key 'powertrain': task benchmark optimises the hybrid's power split (hybrid)")
         return o

@@ -42,6 +42,11 @@ CASES = {
                                  "  warm_start: rules\n", ["solver.warm_start", "not used by solver.method envelope"]),
     "envelope_torque_points_too_few": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  method: envelope\n"
                                        "  envelope_torque_points: 2\n", ["solver.envelope_torque_points"]),
+    "envelope_rounding_unknown": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  method: envelope\n"
+                                  "  envelope_rounding: weekly\n", ["solver.envelope_rounding", "braking, cycle"]),
+    "envelope_option_with_collocation": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
+                                         "  envelope_rounding: cycle\n",
+                                         ["solver.envelope_rounding", "used only by solver.method envelope"]),
     "rounding_gear_solve_not_bool": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
                                      "  rounding_gear_solve: maybe\n", ["solver.rounding_gear_solve"]),
     "clutch_search_moves_unknown": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"

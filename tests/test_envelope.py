@@ -7,8 +7,17 @@ from solution_checks import assert_integer_solution
 
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.dp import DPOptions, solve_dp
-from hhv_nlp.ocp.benchmark import KNM, BenchmarkOptions, solve_benchmark
-from hhv_nlp.ocp.envelope import EnvelopeNLP, engine_fuel_table, fuel_hull_rows, lower_hull
+from hhv_nlp.ocp.benchmark import KNM, P_APROP, P_WPROP, BenchmarkOptions, budget_choice, solve_benchmark
+from hhv_nlp.ocp.envelope import (
+    I_TG,
+    TG_MARGIN,
+    EnvelopeNLP,
+    braking_segments,
+    engine_fuel_table,
+    fuel_hull_rows,
+    lower_hull,
+    segment_choice,
+)
 from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure
 from hhv_nlp.simulate import best_gear, engine_points_all_gears
 
@@ -168,3 +177,72 @@ def test_hull_rows_of_intervals_where_the_pm_is_declutched_are_constants(truck, 
         assert np.count_nonzero(rows_k == k) == 1 and b[rows_k == k][0] == 0.0 and t_min[k] == 0.0
         assert a[rows_k == k][0] == pytest.approx(r * c.dt[k])
     assert set(np.nonzero(nlp.moving)[0]) == set(rows_k)
+
+
+def test_braking_segments_begin_where_braking_begins():
+    T_req = np.array([0.0, 5.0, -3.0, -2.0, 4.0, 0.0, -1.0, -1.0, 0.0])
+    assert braking_segments(T_req).tolist() == [0, 2, 6, 9]
+    assert braking_segments(np.array([-1.0, -1.0, 2.0])).tolist() == [0, 3]  # braking from the start: one
+    assert braking_segments(np.ones(4)).tolist() == [0, 4]
+
+
+def test_segment_choice_holds_every_segments_budget_where_one_multiplier_does_not():
+    """Two segments of two rows, each row storing (D = -1) or spending (D = +1) one unit. Storing is cheap in the
+    first segment and spending cheap in the second, so one multiplier for all rows meets the summed budget by
+    storing twice in the first and spending twice in the second; per segment, each stores once and spends once."""
+    H = np.array([[0.0, 1.0], [0.0, 1.2], [1.0, 0.0], [1.2, 0.0]])
+    D = np.array([[-1.0, 1.0]] * 4)
+    j_all, miss_all = budget_choice(H, D, 0.0)
+    assert miss_all == 0.0 and D[np.arange(4), j_all][:2].sum() == -2.0
+    j, worst = segment_choice(H, D, np.array([0, 2, 4]))
+    assert worst == 0.0
+    assert D[np.arange(4), j][:2].sum() == 0.0 and D[np.arange(4), j][2:].sum() == 0.0
+    # one segment is the whole-cycle choice
+    j_one, worst_one = segment_choice(H, D, np.array([0, 4]))
+    assert j_one.tolist() == j_all.tolist() and worst_one == abs(miss_all)
+
+
+def test_braking_rounding_falls_back_to_the_cycle_rounding_when_its_integer_solve_fails(truck, launch_cycle):
+    """The first integer solve (the braking rounding's) is reported failed: the cycle rounding is solved instead,
+    noted, and the result is that of envelope_rounding: cycle."""
+    options = BenchmarkOptions(method="envelope", clutch_search_passes=0)
+    nlp = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, options)
+    real, calls = nlp._solve_nlp, []
+
+    def first_integer_fails(*args, **kw):
+        out = real(*args, **kw)
+        calls.append(out[2])
+        return (*out[:3], "Infeasible_Problem_Detected", *out[4:]) if len(calls) == 2 else out
+
+    nlp._solve_nlp = first_integer_fails
+    sol = nlp.solve()
+    assert len(calls) == 3
+    assert any("rounding per braking" in n and "the cycle rounding was solved instead" in n for n in sol.notes)
+    cycle = solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3,
+                            BenchmarkOptions(method="envelope", clutch_search_passes=0, envelope_rounding="cycle"))
+    assert sol.total_cost == pytest.approx(cycle.total_cost, rel=1e-9)
+
+
+def test_integer_problem_keeps_the_engine_torque_above_the_maps_clamp(truck, fmtv_cycle):
+    """In a locked gear the engine-path torque's lower bound is where the engine torque is zero (the fuel map is
+    clamped below it, a kink), plus TG_MARGIN: at the bound the engine torque is positive, on the map's smooth
+    side, and the fuel there differs from that at zero torque by far less than a milligram."""
+    c = fmtv_cycle.window(0, 400)
+    nlp = EnvelopeNLP(truck, c, "adiabatic", 0.5, 0.5, ENVELOPE)
+    N = c.n_intervals
+    _, gears = best_gear(truck, c.v_mean, c.accel, np.maximum(nlp.T_req, 0.0))
+    gears = np.where(nlp.moving, gears, 0)
+    _, (_, _, lbZ, _), _, _ = nlp.integer_problem(gears, np.zeros(N))
+    dl, eng = truck.driveline, truck.engine
+    k = np.nonzero((gears > 0) & (nlp.Tg_min[np.maximum(gears - 1, 0), np.arange(N)] > 0))[0]
+    assert len(k) > 20
+    for i in k:
+        T_lo = lbZ[I_TG, i] * KNM
+        assert T_lo == pytest.approx(nlp.Tg_min[gears[i] - 1, i] * KNM + TG_MARGIN * KNM, abs=1e-9)
+        w_e, T_e = dl.engine_point_in_gear(nlp.P[P_WPROP, i], nlp.P[P_APROP, i], T_lo, int(gears[i]),
+                                           eng.idle_speed_rad_s, truck.accessory_power_w)
+        _, T_e0 = dl.engine_point_in_gear(nlp.P[P_WPROP, i], nlp.P[P_APROP, i], T_lo - TG_MARGIN * KNM,
+                                          int(gears[i]), eng.idle_speed_rad_s, truck.accessory_power_w)
+        assert float(T_e) > 0.0 and abs(float(T_e0)) < 1e-6
+        extra = (eng.fuel_rate(w_e, T_e, truck.engine_scale) - eng.fuel_rate(w_e, 0.0, truck.engine_scale)) * c.dt[i]
+        assert 0.0 <= float(extra) < 1e-3

@@ -120,6 +120,7 @@ WINDOW_BUDGET_MISS = 0.01  # a window move whose choice misses the window's SOC 
 RETRY_STATUSES = ("Restoration_Failed", "Maximum_Iterations_Exceeded", "Error_In_Step_Computation",
                   "Invalid_Number_Detected", "Search_Direction_Becomes_Too_Small")
 SOLVE_METHODS = ("collocation", "envelope")  # option method (envelope: hhv_nlp/ocp/envelope.py)
+ROUNDING_BUDGETS = ("braking", "cycle")  # option envelope_rounding (hhv_nlp/ocp/envelope.py, step 2)
 TRUST_GROWTH = 4.0  # the clutch search's trust radius grows up to this multiple of clutch_search_trust
 LOCAL_PROBLEMS = 8  # window re-solves with a margin: this many sub-cycle NLPs are kept for reuse
 P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE = range(8)
@@ -131,6 +132,9 @@ class BenchmarkOptions:
     # envelope, rounding at its prices, integer solves with 5 controls per interval, and the clutch search)
     method: str = "collocation"
     envelope_torque_points: int = 161  # envelope: PM torques of the engine-path fuel table per interval
+    # envelope: the rounding holds the relaxation's stored-energy use per braking-to-braking segment (braking) or
+    # over the whole cycle (cycle)
+    envelope_rounding: str = "braking"
     transcription: str = "trapezoidal"  # trapezoidal | hermite_simpson
     terminal: str = "penalty"  # penalty | window
     alpha_kg: float = 50.0

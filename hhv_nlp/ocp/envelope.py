@@ -13,11 +13,18 @@ terminal condition), solved another way, in minutes instead of hours on the duty
    torque grid: between grid points the hull is an upper estimate of the true envelope).
 2. rounding: the relaxed solution's defect multipliers price every interval's alternatives (declutched, and
    engaged on a stroke grid, each with its best gear; :meth:`BenchmarkNLP.priced_alternatives`). Every interval
-   takes the alternative minimising its price plus mu times its SOC defect, one mu for the whole cycle found by
-   bisection so that the choice's summed SOC defect is the relaxed solution's (:func:`budget_choice`): the
-   relaxation's stored-energy use, spent by integer decisions.
+   takes the alternative minimising its price plus mu times its SOC defect, mu found by bisection so that the
+   choice's summed SOC defect is the relaxed solution's (:func:`budget_choice`): the relaxation's stored-energy
+   use, spent by integer decisions. ``envelope_rounding: braking`` (the default) holds that budget, with its own
+   mu, on every braking-to-braking segment (:func:`braking_segments`): each braking event stores, and the driving
+   after it spends, what the relaxation gives them. ``cycle`` holds it once for the whole cycle, which lets the
+   choice move stored energy between events (on the duty cycle, thermal: +1.96 % above the finest DP before the
+   search instead of +0.25 %). Should the integer solve of the braking rounding fail, the cycle rounding is
+   solved instead (noted).
 3. integer solve: gears and clutch fixed, the exact engine model of each interval's gear (fuel, full-load and
-   speed limits), the PM torque, brake and engine-path torque free; 5 controls per interval.
+   speed limits), the PM torque, brake and engine-path torque free; 5 controls per interval. In a locked gear
+   the engine-path torque stays TG_MARGIN above the torque at which the engine's torque is zero (the fuel map's
+   clamp), so that IPOPT's relaxed bounds never put an iterate on the flat side of that kink.
 4. clutch search (``clutch_search_passes``): the collocation method's step 5 on this integer problem: flips of
    the clutch priced by the integer solution's multipliers, taken in order of saving per unit SOC change inside a
    trust radius on their summed SOC change, each move checked by an integer re-solve; a cheaper one is kept and
@@ -68,6 +75,7 @@ U_XP, U_XM, U_TPM = 0, 1, 2
 R_E, R_F = 3, 4  # relaxed: clutch in [0, 1], fuel of the interval [g] (epigraph of the hull)
 I_B, I_TG = 3, 4  # integer: friction brake, engine-path propshaft torque [kN m]
 TORQUE_LIMIT = 20.0  # bound on the torques [kN m], as in the collocation method
+TG_MARGIN = 1e-6  # [kN m] above the locked gears' lowest engine-path torque (integer_problem)
 
 
 def lower_hull(t: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -137,6 +145,26 @@ def fuel_hull_rows(nlp: BenchmarkNLP, n_points: int):
         a.extend(intercept)
         b.extend(slope)
     return np.asarray(rows_k, dtype=int), np.asarray(a), np.asarray(b), t_min
+
+
+def braking_segments(T_req: np.ndarray) -> np.ndarray:
+    """Edges (n_segments + 1,) of the braking-to-braking segments of a cycle whose intervals demand the propshaft
+    torques ``T_req`` [N m]: a segment begins at the first interval and at every interval where braking
+    (T_req < 0) begins after driving or standing, so each holds one braking event and what follows it."""
+    braking = np.asarray(T_req) < 0.0
+    starts = np.nonzero(braking[1:] & ~braking[:-1])[0] + 1
+    return np.r_[0, starts, len(braking)]
+
+
+def segment_choice(H: np.ndarray, D: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, float]:
+    """:func:`budget_choice` with budget zero on every segment edges[i] .. edges[i+1] - 1 of the rows, each with
+    its own multiplier. Returns (columns, largest |miss| of a segment)."""
+    j = np.zeros(H.shape[0], dtype=int)
+    worst = 0.0
+    for a0, a1 in zip(edges[:-1], edges[1:], strict=True):
+        j[a0:a1], miss = budget_choice(H[a0:a1], D[a0:a1], 0.0)
+        worst = max(worst, abs(miss))
+    return j, worst
 
 
 class EnvelopeNLP(BenchmarkNLP):
@@ -260,7 +288,11 @@ class EnvelopeNLP(BenchmarkNLP):
         lbZ[U_TPM], ubZ[U_TPM] = np.where(on, -TORQUE_LIMIT, 0.0), np.where(on, TORQUE_LIMIT, 0.0)
         ubZ[I_B] = np.where(self.moving, 100.0, 0.0)
         g = np.maximum(gears - 1, 0)
-        lbZ[I_TG] = np.where(gears > 0, self.Tg_min[g, np.arange(N)], 0.0)
+        # Tg_min puts the engine torque at zero, where the map's clamp has a kink; IPOPT relaxes bounds by about
+        # 1e-8, so an iterate on the bound may sit on the flat side of the kink, where the derivatives no longer
+        # describe the interior and the dual infeasibility stalls. TG_MARGIN keeps it on the smooth side.
+        t_min = self.Tg_min[g, np.arange(N)]
+        lbZ[I_TG] = np.where(gears > 0, np.where(t_min > 0.0, t_min + TG_MARGIN, 0.0), 0.0)
         ubZ[I_TG] = np.where(gears > 0, TORQUE_LIMIT, 0.0)
         return problem, (lbS, ubS, lbZ, ubZ), lbg, ubg
 
@@ -300,8 +332,11 @@ class EnvelopeNLP(BenchmarkNLP):
         N = self.cycle.n_intervals
         t_build = time.perf_counter()
         problem, (lbS, ubS, lbZ, ubZ), lbg, ubg, (S0, Z0) = self.relaxed_problem()
-        self.build_seconds += time.perf_counter() - t_build
-        x, lam, relaxed_cost, status, it_relaxed, t_relaxed, _ = self._solve_nlp(
+        t_start = time.perf_counter()
+        self.build_seconds += t_start - t_build
+        # the solve time is the wall time from here: the IPOPT solves and the pricing, rounding and posing of
+        # every integer problem between them
+        x, lam, relaxed_cost, status, it_relaxed, _, _ = self._solve_nlp(
             problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, "relaxed (fuel envelope, clutch relaxed)", quiet,
             self.options.max_iter)
         if status not in SUCCESS:
@@ -313,23 +348,22 @@ class EnvelopeNLP(BenchmarkNLP):
                                                           Z[U_XP] - Z[U_XM])
         H, strokes, gears_c, D = H[:, :-1], strokes[:, :-1], gears_c[:, :-1], D[:, :-1]  # the relaxed own stroke
         H = np.where(np.arange(H.shape[1])[None, :] == 0, np.where(self.needs_pm[:, None] > 0, np.inf, H), H)
-        # the relaxed solution's summed SOC defect is zero: the choice should spend what the relaxation spends
-        j, miss = budget_choice(H, D, 0.0)
-        rows = np.arange(N)
-        gears, engaged = gears_c[rows, j], (j > 0).astype(float)
-        T_pm = self._candidate_torques(S, strokes[rows, j], engaged)
-        if not quiet:
-            print(f"  benchmark NLP (envelope): rounding at the relaxed prices: {int(engaged.sum())} intervals "
-                  f"engaged, summed SOC defect missed by {miss:.4f}")
-        best = self._integer(gears, engaged, *self._integer_guess(S, strokes[rows, j], T_pm),
-                             "integer (gears and clutch fixed)", quiet, self.options.max_iter)
+        iterations = it_relaxed
+        budgets = ["braking", "cycle"] if self.options.envelope_rounding == "braking" else ["cycle"]
+        for budget in budgets:
+            best = self._rounded(S, H, strokes, gears_c, D, budget, quiet)
+            iterations += best["iterations"]
+            if best["ok"]:
+                break
+            if budget != budgets[-1]:
+                self.notes.append(f"{best['what']}: IPOPT {best['status']}; the cycle rounding was solved instead")
         if not best["ok"]:
             raise SolverFailure("benchmark NLP (envelope, integer)", best["status"], best["iterations"])
         if best["limit_note"]:
             self.notes.append(best["limit_note"])
-        iterations, t_solve = it_relaxed + best["iterations"], t_relaxed + best["seconds"]
-        best, n_it, t = self._clutch_search(best, quiet)
-        iterations, t_solve = iterations + n_it, t_solve + t
+        best, n_it, _ = self._clutch_search(best, quiet)
+        iterations += n_it
+        t_solve = time.perf_counter() - t_start
         ad = self.truck.accumulator
         S, Z = best["S"], best["Z"]
         v = acc.specific_volume_from_soc(ad, S[0])
@@ -340,6 +374,22 @@ class EnvelopeNLP(BenchmarkNLP):
                                  relaxed_fuel_g=relaxed_fuel, rounding_passes=1, iterations=iterations,
                                  build_seconds=self.build_seconds, solve_seconds=t_solve, status=best["status"],
                                  notes=tuple(self.notes))
+
+    def _rounded(self, S, H, strokes, gears_c, D, budget: str, quiet: bool) -> dict:
+        """Step 2 with the stored-energy budget held per ``budget`` (braking | cycle), then the integer solve."""
+        N = self.cycle.n_intervals
+        # the relaxed solution's SOC defects are zero: the choice should spend what the relaxation spends
+        edges = braking_segments(self.T_req) if budget == "braking" else np.array([0, N])
+        j, miss = segment_choice(H, D, edges)
+        rows = np.arange(N)
+        gears, engaged = gears_c[rows, j], (j > 0).astype(float)
+        T_pm = self._candidate_torques(S, strokes[rows, j], engaged)
+        what = f"integer (gears and clutch fixed; rounding per {budget})"
+        if not quiet:
+            print(f"  benchmark NLP (envelope): rounding at the relaxed prices, SOC budget per {budget} "
+                  f"({len(edges) - 1} segments): {int(engaged.sum())} intervals engaged, largest miss {miss:.4f}")
+        return self._integer(gears, engaged, *self._integer_guess(S, strokes[rows, j], T_pm), what, quiet,
+                             self.options.max_iter)
 
     def _candidate_torques(self, S: np.ndarray, strokes: np.ndarray, engaged: np.ndarray) -> np.ndarray:
         """PM propshaft torque [N m] of the chosen strokes at the held node states (the pricing's own value)."""
