@@ -1,8 +1,9 @@
 # The benchmark problem of problems/nlp_benchmark.yaml (the problem of problems/dp_benchmark.yaml with task benchmark)
 # solved by the envelope method (docs/benchmark.md, "The envelope method"): the relaxation on the engine-path fuel
-# envelope, rounding at its prices, integer solves with 5 controls per interval, then the costate-priced clutch
-# search. Minutes on the full 2140 s cycle instead of the collocation method's hour and a half (measured run
-# times in docs/benchmarks.md).
+# envelope, rounding at its prices with the stored-energy budget held per braking-to-braking segment, and one
+# integer solve with 5 controls per interval. Under half a minute on the full 2140 s cycle (measured run times in
+# docs/benchmarks.md); clutch_search_passes > 0 adds the costate-priced clutch search after it (minutes, a few
+# grams less: docs/benchmark.md).
 name: nlp_benchmark_envelope
 task: benchmark
 powertrain: hybrid
@@ -30,8 +31,5 @@ solver:
   acceptable_tol: 1.0e-2
   acceptable_obj_change_tol: 1.0e-7
   max_iter: 3000
-  # the clutch search: moves of up to 0.1 summed SOC change at first (up to 0.4 once the prices hold), each
-  # checked by an integer re-solve that is abandoned after 250 iterations (a move that needs more is not taken)
-  clutch_search_passes: 30
-  clutch_search_trust: 0.1
-  clutch_search_max_iter: 250
+  envelope_rounding: braking  # the SOC budget of the rounding per braking-to-braking segment
+  clutch_search_passes: 0      # no clutch search after the first integer solve

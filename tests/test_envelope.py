@@ -92,15 +92,18 @@ def test_envelope_and_dp_agree_on_a_short_cycle(solved):
 
 def test_integer_fuel_is_the_engine_model_at_the_solutions_gear_and_torque(truck, solved):
     """Per interval, the integer NLP's fuel is the engine map at the gear it reports and the engine's share of the
-    demand (T_req - T_pm, braked below zero), evaluated outside the NLP."""
+    demand (T_req - T_pm, braked below zero; in a locked gear at least the torque that keeps the engine's own torque
+    TG_MARGIN above zero), evaluated outside the NLP."""
     c, nlp, _ = solved
     model = EnvelopeNLP(truck, c, "adiabatic", 0.3, 0.3, ENVELOPE)
-    share = np.maximum(model.T_req - nlp.T_pm, 0.0)
-    w_e, T_e, _, _ = engine_points_all_gears(truck, c.v_mean, c.accel, share)
     moving = model.moving
     k = np.nonzero(moving)[0]
     g = nlp.gear[k] - 1
-    rate = truck.engine.fuel_rate(w_e[g, k], T_e[g, k], truck.engine_scale)
+    t_min = model.Tg_min[g, k]
+    share = np.maximum(model.T_req[k] - nlp.T_pm[k], np.where(t_min > 0, (t_min + TG_MARGIN) * KNM, 0.0))
+    w_e, T_e, _, _ = engine_points_all_gears(truck, c.v_mean[k], c.accel[k], share)
+    rows = np.arange(len(k))
+    rate = truck.engine.fuel_rate(w_e[g, rows], T_e[g, rows], truck.engine_scale)
     np.testing.assert_allclose(nlp.fuel_g[k], rate * c.dt[k], rtol=1e-5, atol=1e-6)
 
 

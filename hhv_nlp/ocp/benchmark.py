@@ -77,9 +77,9 @@ Integer decisions, in six steps:
    window is priced as paying, the whole cycle is re-solved with the best solution's integers (up to n times,
    each a pass), and one that pays re-prices and opens every window again.
 
-``method: envelope`` solves the same problem another way, in minutes (:mod:`hhv_nlp.ocp.envelope`: the relaxation
-on each interval's engine-path fuel envelope, rounding at its prices, integer solves with 5 controls per interval,
-and the clutch search of step 5); it shares this module's data and interval model.
+``method: envelope`` solves the same problem another way, in seconds to minutes (:mod:`hhv_nlp.ocp.envelope`: the
+relaxation on each interval's engine-path fuel envelope, rounding at its prices per braking event, integer solves
+with 5 controls per interval, and the clutch search of step 5); it shares this module's data and interval model.
 
 With ``search_from`` (a results folder, e.g. an earlier NLP result on the same cycle) steps 1-4 are skipped: the
 integer problem is solved with that result's gears and clutch fixed, from its trajectory, and step 5 goes on

@@ -1,7 +1,8 @@
 """The benchmark NLP on the engine-path fuel envelope (task ``benchmark``, ``solver.method: envelope``).
 
 The same optimal-control problem as :mod:`hhv_nlp.ocp.benchmark` (same interval model, states, transcription,
-terminal condition), solved another way, in minutes instead of hours on the duty cycle:
+terminal condition), solved another way: on the duty cycle in under 30 s without the clutch search (minutes with it)
+instead of the collocation method's hours:
 
 1. relaxed: per interval the engine side depends on the PM's propshaft torque T_pm alone (the cycle fixes speed
    and demand), so its cheapest fuel over the gears and the friction brake, F_k(T_pm), is tabulated once on
@@ -19,7 +20,7 @@ terminal condition), solved another way, in minutes instead of hours on the duty
    mu, on every braking-to-braking segment (:func:`braking_segments`): each braking event stores, and the driving
    after it spends, what the relaxation gives them. ``cycle`` holds it once for the whole cycle, which lets the
    choice move stored energy between events (on the duty cycle, thermal: +1.96 % above the finest DP before the
-   search instead of +0.25 %). Should the integer solve of the braking rounding fail, the cycle rounding is
+   search instead of +0.24 %). Should the integer solve of the braking rounding fail, the cycle rounding is
    solved instead (noted).
 3. integer solve: gears and clutch fixed, the exact engine model of each interval's gear (fuel, full-load and
    speed limits), the PM torque, brake and engine-path torque free; 5 controls per interval. In a locked gear
