@@ -23,10 +23,9 @@ from hhv_nlp.ocp.benchmark import (
     ROUNDING_BUDGETS,
     SEARCH_MOVES,
     SOLVE_METHODS,
-    BenchmarkOptions,
     read_warm_start,
 )
-from hhv_nlp.ocp.envelope import ENVELOPE_UNUSED
+from hhv_nlp.ocp.envelope import ENVELOPE_ONLY, ENVELOPE_UNUSED
 from hhv_nlp.schema import REQUIRED, Field, ProblemError, validate
 
 # Table 1 of the paper: design variables and their bounds.
@@ -406,14 +405,15 @@ def _solver_options(p: dict, design: dict, src: str) -> dict:
     if p["task"] == "benchmark":
         o = validate(raw, BENCHMARK_SPEC, src, "solver.")
         o["clutch_smoothing"] = tuple(o["clutch_smoothing"])
+        # a key the chosen method has no use for may only be left at its default
         if o["method"] == "envelope":
-            for key, default in ENVELOPE_UNUSED.items():
-                if o[key] != default:
+            for key in ENVELOPE_UNUSED:
+                if o[key] != BENCHMARK_SPEC[key].default:
                     raise ProblemError(f"{src}: key 'solver.{key}': not used by solver.method envelope (expected "
-                                       f"{default!r} or the key left out; docs/benchmark.md)")
+                                       f"{BENCHMARK_SPEC[key].default!r} or the key left out; docs/benchmark.md)")
         else:
-            for key in ("envelope_torque_points", "envelope_rounding"):
-                if o[key] != getattr(BenchmarkOptions, key):
+            for key in ENVELOPE_ONLY:
+                if o[key] != BENCHMARK_SPEC[key].default:
                     raise ProblemError(f"{src}: key 'solver.{key}': used only by solver.method envelope (this file "
                                        f"solves by {o['method']}; docs/benchmark.md)")
         if p["powertrain"] != "hybrid":

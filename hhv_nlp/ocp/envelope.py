@@ -65,11 +65,11 @@ from hhv_nlp.ocp.ipopt import SolverFailure, output
 from hhv_nlp.ocp.separable import build_separable, interval_derivatives
 from hhv_nlp.simulate import best_gear
 
-# options of the collocation method that the envelope method has no use for, with their defaults: a problem file
-# that sets one is told so instead of having it ignored (it solves from a flat start, has no continuation, window
+# options of the collocation method that the envelope method has no use for: a problem file that sets one away from
+# its default is told so instead of having it ignored (it solves from a flat start, has no continuation, window
 # search or search_from)
-ENVELOPE_UNUSED = {"warm_start": "none", "search_from": "none", "relaxed_only": False, "window_search_passes": 0,
-                   "window_search_polish": 0}
+ENVELOPE_UNUSED = ("warm_start", "search_from", "relaxed_only", "window_search_passes", "window_search_polish")
+ENVELOPE_ONLY = ("envelope_torque_points", "envelope_rounding")  # options the collocation method has no use for
 NZ = 5
 # controls of an interval, both problems: stroke parts, PM propshaft torque [kN m], then
 U_XP, U_XM, U_TPM = 0, 1, 2
@@ -313,7 +313,7 @@ class EnvelopeNLP(BenchmarkNLP):
         ``ok`` False). An iterate at the iteration limit that meets every constraint to FEASIBLE_AT_LIMIT is a
         feasible integer solution, not yet optimal for its pattern: it counts (``ok``, noted)."""
         problem, (lbS, ubS, lbZ, ubZ), lbg, ubg = self.integer_problem(gears, engaged)
-        x, lam, cost, status, it, t, viol = self._solve_nlp(problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what,
+        x, lam, cost, status, it, _, viol = self._solve_nlp(problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what,
                                                             quiet, max_iter)
         at_limit = status == "Maximum_Iterations_Exceeded" and viol <= FEASIBLE_AT_LIMIT
         N, nc = self.cycle.n_intervals, problem.n_constraints
@@ -323,7 +323,7 @@ class EnvelopeNLP(BenchmarkNLP):
                                if at_limit else None), "cost": cost, "S": S, "Z": Z, "gears": gears.copy(),
                 "engaged": (engaged * (self.ratio > 0)).astype(float),
                 "lam": lam[: nc * N].reshape(N, nc).T[: self.nx], "fuel": np.asarray(problem.terms(x)).ravel(),
-                "iterations": it, "seconds": t}
+                "iterations": it}
 
     # ------------------------------------------------------------------ the method
     def solve(self, quiet: bool = True, x0=None) -> BenchmarkSolution:
@@ -362,7 +362,7 @@ class EnvelopeNLP(BenchmarkNLP):
             raise SolverFailure("benchmark NLP (envelope, integer)", best["status"], best["iterations"])
         if best["limit_note"]:
             self.notes.append(best["limit_note"])
-        best, n_it, _ = self._clutch_search(best, quiet)
+        best, n_it = self._clutch_search(best, quiet)
         iterations += n_it
         t_solve = time.perf_counter() - t_start
         ad = self.truck.accumulator
@@ -400,11 +400,11 @@ class EnvelopeNLP(BenchmarkNLP):
         return np.where(self.ratio > 0, np.asarray(T_pm).ravel(), 0.0)
 
     def _clutch_search(self, best: dict, quiet: bool):
-        """Step 4: returns (best, iterations, seconds)."""
+        """Step 4: returns (best, iterations)."""
         o, N = self.options, self.cycle.n_intervals
         rows = np.arange(N)
         trust, barred, accepted = o.clutch_search_trust, set(), 0
-        iterations, t_solve = 0, 0.0
+        iterations = 0
         max_iter = o.clutch_search_max_iter or o.max_iter
         flip = None
         for n in range(1, o.clutch_search_passes + 1):
@@ -433,7 +433,7 @@ class EnvelopeNLP(BenchmarkNLP):
             what = (f"clutch search {n}: {len(top)} of {len(idx)} priced flips (saving {gain[top].sum():.2f} g, "
                     f"SOC change {dsoc[top].sum():.3f})")
             cand = self._integer(gears, engaged_new, *self._integer_guess(S, chosen, T_pm), what, quiet, max_iter)
-            iterations, t_solve = iterations + cand["iterations"], t_solve + cand["seconds"]
+            iterations += cand["iterations"]
             if not cand["ok"]:
                 self.notes.append(f"{what}: IPOPT {cand['status']} (move not taken)")
             if cand["ok"] and cand["cost"] < best["cost"]:
@@ -449,4 +449,4 @@ class EnvelopeNLP(BenchmarkNLP):
                 trust /= 2.0
         if not quiet:
             print(f"  benchmark NLP (envelope): clutch search: {accepted} moves accepted, cost {best['cost']:.3f} g")
-        return best, iterations, t_solve
+        return best, iterations
