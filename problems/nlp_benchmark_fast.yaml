@@ -1,8 +1,8 @@
-# The benchmark NLP of problems/nlp_benchmark.yaml with faster settings (eighth stop, docs/benchmark.md, "Faster
-# runs"): no clutch search and no solve with the gears relaxed before the rounding; the local window search
-# alone. On the FMTV duty cycle these settings took 44 min and ended +0.42 % above the finest DP (those of
+# The benchmark NLP of problems/nlp_benchmark.yaml with faster settings (docs/collocation.md, "The faster
+# settings"): no clutch search and no solve with the gears relaxed before the rounding; the local window search
+# alone. On the FMTV duty cycle these settings take 44 min and end +0.42 % above the finest DP (those of
 # nlp_benchmark.yaml: about 1.5 h, +0.40 %), but on the whole NYCC cycle +0.90 % (against +0.47 %). Use it for
-# quick runs, not where the answer must be within 0.5 % on any cycle.
+# quick runs, not where the answer must be within 0.5 % on any cycle. No stored result (over 10 min).
 name: nlp_benchmark_fast
 task: benchmark
 powertrain: hybrid
@@ -23,7 +23,7 @@ solver:
   transcription: trapezoidal   # the DP's step rule; hermite_simpson for a 4th-order rule
   terminal: penalty
   alpha_kg: 50
-  # the full cycle converges slowly (docs/benchmark.md): stop each solve at IPOPT's acceptable level once the
+  # the full cycle converges slowly (docs/collocation.md): stop each solve at IPOPT's acceptable level once the
   # objective changes by less than 1e-7 (relative) over 15 iterations, and allow 5000 iterations
   acceptable_tol: 1.0e-2
   acceptable_obj_change_tol: 1.0e-7

@@ -1,6 +1,6 @@
 # The benchmark NLP with the thermal accumulator (gas temperature a second state, wall heat transfer): the
 # fidelity variant of problems/nlp_benchmark.yaml; problems/dp_benchmark_thermal.yaml poses it to the DP.
-# The full 2140 s cycle takes an hour or more (measured run times in docs/benchmarks.md).
+# The full 2140 s cycle takes about 1.5 h (measured run times in docs/benchmarks.md), so it has no stored result.
 name: nlp_benchmark_thermal
 task: benchmark
 powertrain: hybrid
@@ -21,14 +21,13 @@ solver:
   transcription: trapezoidal   # the DP's step rule; hermite_simpson for a 4th-order rule
   terminal: penalty
   alpha_kg: 50
-  # the full cycle converges slowly (docs/benchmark.md): stop each solve at IPOPT's acceptable level once the
+  # the full cycle converges slowly (docs/collocation.md): stop each solve at IPOPT's acceptable level once the
   # objective changes by less than 1e-7 (relative) over 15 iterations, and allow 5000 iterations
   acceptable_tol: 1.0e-2
   acceptable_obj_change_tol: 1.0e-7
   max_iter: 5000
-  # the clutch continuation stops where it still converges: eps = 0.1 ended at its iteration limit in
-  # every full-cycle run (2026-12-15), so the rounding came from the step before anyway; the time goes
-  # into a longer costate-priced clutch search instead (docs/benchmark.md)
+  # the clutch continuation stops where it still converges on the full cycle (eps = 0.1 ends at its iteration
+  # limit at an infeasible point); the time goes into a longer costate-priced clutch search (docs/collocation.md)
   clutch_smoothing: [0.3]
   clutch_search_passes: 40
   # as in nlp_benchmark.yaml: search re-solves capped at 1000 iterations, then the window search, each window
