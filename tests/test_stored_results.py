@@ -93,7 +93,7 @@ def _figures(value, key: str = "") -> dict[str, float | bool]:
     if isinstance(value, dict):
         out: dict[str, float | bool] = {}
         for k, v in value.items():
-            if k in NOT_FIGURES or k.endswith("_seconds"):
+            if k in NOT_FIGURES or k == "seconds" or k.endswith("_seconds"):
                 continue
             out.update(_figures(v, f"{key}.{k}" if key else k))
         return out
