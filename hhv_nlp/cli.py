@@ -1,20 +1,23 @@
 """Command line: ``hhv-nlp solve | validate | cycle``. Thin: parse, validate, call, write.
 
 Exit codes: 0 success, 1 solver failure (reported with the solver's status), 2 bad input (one line on stderr,
-nothing written, earlier results untouched).
+nothing written, earlier results untouched), 130 / 143 interrupted by SIGINT (Ctrl-C) / SIGTERM (nothing
+written, earlier results untouched).
+
+The module imports only the standard library at the top, so that the signal handlers are in place before the
+numerical packages load (a Ctrl-C during start-up then ends in one line too).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
-from hhv_nlp import __version__
-from hhv_nlp.ocp.ipopt import SolverFailure
-from hhv_nlp.schema import ProblemError
+from hhv_nlp import __version__, interrupts
 
 EXIT_OK, EXIT_SOLVER, EXIT_INPUT = 0, 1, 2
 
@@ -24,13 +27,33 @@ def _meta(problem) -> dict:
     import numpy
 
     return {
-        "problem_file": str(problem.source),
+        "problem_file": _relative(problem.source),
         "problem_sha256": problem.file_hash,
-        "vehicle": problem.vehicle_name,
+        "vehicle": problem.vehicle_spec,
         "powertrain": problem.powertrain,
         "versions": {"hhv_nlp": __version__, "casadi": casadi.__version__, "numpy": numpy.__version__,
                      "python": sys.version.split()[0]},
     }
+
+
+def _relative(path: Path) -> str:
+    """``path`` relative to the working folder when it lies inside it (summaries carry no machine's paths)."""
+    try:
+        return str(Path(os.path.abspath(path)).relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+def _check_trace(summary: dict, problem) -> None:
+    """A simulation that could not follow its cycle reports no fuel economy, unless the file asks for it."""
+    from hhv_nlp.ocp.ipopt import SolverFailure
+
+    missed = summary.get("trace_miss_intervals", 0)
+    if missed and not problem.solver.get("allow_trace_miss", False):
+        raise SolverFailure(f"simulation of {problem.name} over cycle '{problem.cycle.name}': the trace is missed in "
+                            f"{missed} of {problem.cycle.n_intervals} intervals (engine torque short by up to "
+                            f"{summary.get('max_torque_deficit_nm', 0.0):.0f} N m)", "trace_not_followed",
+                            solver="simulation")
 
 
 def run_problem(problem, quiet: bool = False):
@@ -42,10 +65,12 @@ def run_problem(problem, quiet: bool = False):
     truck = build_truck(problem.vehicle, problem.design)
     if problem.task == "simulate" and problem.powertrain == "conventional":
         res = simulate_conventional(truck, problem.cycle, problem.name, quiet=quiet)
+        _check_trace(res.summary, problem)
         return res, (lambda r, folder: conventional_figures(r, folder, truck.engine, truck.engine_scale))
     if problem.task == "simulate":
         res = simulate_hybrid(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial,
                               problem.controller, problem.name, quiet=quiet)
+        _check_trace(res.summary, problem)
         return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
     if problem.task == "dp":
         from dataclasses import replace
@@ -91,6 +116,8 @@ def run_problem(problem, quiet: bool = False):
         from hhv_nlp.ocp.performance import run_performance_task
 
         return run_performance_task(problem, truck, quiet=quiet)
+    from hhv_nlp.schema import ProblemError
+
     raise ProblemError(f"{problem.source}: key 'task': task '{problem.task}' is not available")
 
 
@@ -108,6 +135,8 @@ def _paragraph(summary: dict) -> str:
                  f"peak pressure {s['max_accumulator_pressure_bar']:.0f} bar, regenerated "
                  f"{s['regenerated_energy_kj'] / 1e3:.1f} MJ; charge-neutral fuel economy "
                  f"{s['charge_neutral_fuel_economy_mpg']:.2f} mpg.")
+    if s.get("mean_bsfc_g_kwh") is None:  # no engine work (JSON has no Infinity)
+        s = dict(s, mean_bsfc_g_kwh=float("nan"))
     return (f"{s['problem']}: {s['task']} over cycle '{s['cycle']}' ({s['duration_s']:.0f} s, "
             f"{s['distance_km']:.2f} km): fuel {s['fuel_kg']:.3f} kg ({s['fuel_l']:.2f} L), fuel economy "
             f"{s['fuel_economy_mpg']:.2f} mpg ({s['fuel_l_per_100km']:.1f} L/100 km), engine mean BSFC "
@@ -120,20 +149,35 @@ def _paragraph(summary: dict) -> str:
 
 
 def cmd_solve(args) -> int:
+    from hhv_nlp.output_folder import check_output_path, output_lock
     from hhv_nlp.problem import load_problem
     from hhv_nlp.results import write_results
 
     problem = load_problem(args.file)
-    out = Path(args.out) if args.out else problem.output
-    if out.exists() and not out.is_dir():
-        raise ProblemError(f"{args.file}: output {out} exists and is not a folder")
-    res, figs = run_problem(problem, quiet=args.quiet)
-    write_results(res, out, _meta(problem), figs)
+    if args.out is not None:
+        out, what = check_output_path(args.out, "--out", _read_by(problem)), "--out"
+    else:
+        what = f"{args.file}: key 'output'" if problem.raw.get("output") else f"{args.file}: output folder"
+        out = check_output_path(problem.output, what, _read_by(problem))
+    with output_lock(out, what):
+        res, figs = run_problem(problem, quiet=args.quiet)
+        interrupts.check()
+        write_results(res, out, _meta(problem), figs)
     summary = json.loads((out / "summary.json").read_text())
     print(_paragraph(summary))
     _warn_failed_limits(summary)
     print(f"results written to {out}/")
     return EXIT_OK
+
+
+def _read_by(problem) -> tuple[Path, ...]:
+    """Files a run reads, which its output folder must not hold (the folder is replaced whole)."""
+    files = [problem.source]
+    if problem.vehicle_spec != "fmtv":
+        files.append(Path(problem.vehicle_name))
+    if problem.cycle_path is not None:
+        files.append(problem.cycle_path)
+    return tuple(files)
 
 
 def _warn_failed_limits(summary: dict) -> None:
@@ -147,6 +191,7 @@ def _warn_failed_limits(summary: dict) -> None:
 
 def cmd_validate(args) -> int:
     from hhv_nlp.problem import load_problem
+    from hhv_nlp.schema import ProblemError
 
     bad = 0
     for f in args.files:
@@ -154,15 +199,23 @@ def cmd_validate(args) -> int:
             p = load_problem(f)
             print(f"{f}: ok (task {p.task}, {p.powertrain}, cycle {p.cycle_spec}, output {p.output})")
         except ProblemError as exc:
-            print(f"error: {exc}", file=sys.stderr)
+            print(f"error: {_line(exc)}", file=sys.stderr)
             bad += 1
     return EXIT_INPUT if bad else EXIT_OK
 
 
 def cmd_cycle(args) -> int:
     from hhv_nlp.cycles import CycleError, load_cycle
-    from hhv_nlp.plots import figure_cycle
+    from hhv_nlp.schema import ProblemError, short
 
+    if args.plot is not None:
+        plot = Path(args.plot)
+        if not args.plot.strip() or plot.is_dir():
+            raise ProblemError(f"--plot: expected a PNG file name, got {short(args.plot)}")
+        if not plot.parent.is_dir():
+            raise ProblemError(f"--plot: folder {short(str(plot.parent))} does not exist")
+        if not os.access(plot.parent, os.W_OK):
+            raise ProblemError(f"--plot: no permission to write in {short(str(plot.parent))}")
     try:
         c = load_cycle(args.cycle, Path.cwd())
     except CycleError as exc:
@@ -174,6 +227,8 @@ def cmd_cycle(args) -> int:
           f"moving {100 * st['moving_share']:.1f} %, max accel {st['max_accel_mps2']:.2f} m/s^2, max decel "
           f"{st['max_decel_mps2']:.2f} m/s^2, max grade {st['max_grade_percent']:.2f} %; segments: {shares}")
     if args.plot:
+        from hhv_nlp.plots import figure_cycle
+
         figure_cycle(c, Path(args.plot))
         print(f"figure written to {args.plot}")
     return EXIT_OK
@@ -183,7 +238,12 @@ def cmd_compare(args) -> int:
     import tempfile
 
     from hhv_nlp.compare import comparison_figures, comparison_table, load_for_compare
+    from hhv_nlp.output_folder import apply_umask, check_output_path, output_lock, write_marker
+    from hhv_nlp.results import install_folder
 
+    out = None
+    if args.out is not None:
+        out = check_output_path(args.out, "--out", tuple(Path(f) / "summary.json" for f in args.folders))
     runs = load_for_compare(args.folders)
     table = comparison_table(runs)
     with __import__("pandas").option_context("display.width", 200, "display.max_columns", 30):
@@ -191,18 +251,20 @@ def cmd_compare(args) -> int:
                 "regenerated_energy_kj", "pm_energy_kj", "engine_mean_bsfc_g_kwh", "gear_agreement_percent",
                 "rms_soc_difference", "solve_seconds"]
         print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
-    if args.out:
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-        table.to_csv(tmp / "comparison.csv", index=False, float_format="%.6g")
-        comparison_figures(runs, tmp)
-        import os
+    if out is not None:
         import shutil
 
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
+        with output_lock(out, "--out"):
+            tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-{os.getpid()}-", dir=out.parent))
+            try:
+                table.to_csv(tmp / "comparison.csv", index=False, float_format="%.6g")
+                comparison_figures(runs, tmp)
+                write_marker(tmp, "compare")
+                apply_umask(tmp)
+                install_folder(tmp, out)
+            except BaseException:
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise
         print(f"comparison written to {out}/")
     return EXIT_OK
 
@@ -232,19 +294,35 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        with interrupts.handled():
+            return _run(argv)
+    except (interrupts.Interrupted, KeyboardInterrupt) as exc:
+        code = exc.exit_code if isinstance(exc, interrupts.Interrupted) else 130
+        name = "SIGTERM" if code == 143 else "SIGINT"
+        print(f"interrupted by {name}: stopped, nothing written (an earlier result is left as it was)",
+              file=sys.stderr)
+        return code
+
+
+def _line(exc: BaseException) -> str:
+    """A message as one line (a library's message may carry line breaks)."""
+    return " ".join(str(exc).split())
+
+
+def _run(argv: list[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    from hhv_nlp.ocp.ipopt import SolverFailure
+    from hhv_nlp.schema import ProblemError
+
     try:
         return args.func(args)
     except ProblemError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_line(exc)}", file=sys.stderr)
         return EXIT_INPUT
     except SolverFailure as exc:
-        print(f"solver failure: {exc}", file=sys.stderr)
+        print(f"solver failure: {_line(exc)}", file=sys.stderr)
         return EXIT_SOLVER
-    except KeyboardInterrupt:
-        print("interrupted; no results written", file=sys.stderr)
-        return 130
 
 
 if __name__ == "__main__":

@@ -33,8 +33,40 @@ BUILTIN_CYCLES = {
 }
 
 
+MAX_SPEED_MPS = 60.0  # 134 mph: above any truck's trace, so a larger value is a unit or file error
+MAX_DURATION_S = 1e6  # 11.6 days
+MIN_STEP_S = 1e-3
+MIN_DISTANCE_M = 1.0
+MAX_FILE_BYTES = 50_000_000
+
+
 class CycleError(ValueError):
     """A cycle file that cannot be used; the message names the file and the problem."""
+
+
+def check_trace(t: np.ndarray, v: np.ndarray, where: str) -> None:
+    """A speed trace every solver can use: raises :class:`CycleError` naming ``where`` and the first bad row."""
+    if len(t) < 2:
+        raise CycleError(f"{where}: needs at least two rows")
+    if not np.all(np.isfinite(t)) or not np.all(np.isfinite(v)):
+        raise CycleError(f"{where}: time_s and speed_mps must be finite numbers")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        raise CycleError(f"{where}: time_s must be strictly increasing (row {int(np.argmax(dt <= 0)) + 2})")
+    if np.any(dt < MIN_STEP_S):
+        row = int(np.argmax(dt < MIN_STEP_S)) + 2
+        raise CycleError(f"{where}: time steps must be at least {MIN_STEP_S:g} s (row {row})")
+    if t[-1] - t[0] > MAX_DURATION_S:
+        raise CycleError(f"{where}: lasts {t[-1] - t[0]:.3g} s; at most {MAX_DURATION_S:g} s")
+    if np.any(v < 0):
+        raise CycleError(f"{where}: speed_mps must be >= 0 (row {int(np.argmax(v < 0)) + 1})")
+    if np.any(v > MAX_SPEED_MPS):
+        row = int(np.argmax(v > MAX_SPEED_MPS)) + 1
+        raise CycleError(f"{where}: speed_mps must be at most {MAX_SPEED_MPS:g} m/s (row {row} has "
+                         f"{float(v[row - 1]):.3g} m/s)")
+    if float(np.sum(0.5 * (v[1:] + v[:-1]) * dt)) < MIN_DISTANCE_M:
+        raise CycleError(f"{where}: the truck never moves (the trace covers less than {MIN_DISTANCE_M:g} m), so "
+                         "there is no fuel economy to compute")
 
 
 @dataclass(frozen=True)
@@ -119,6 +151,7 @@ class Cycle:
             raise CycleError(f"expected a window with at least two cycle nodes inside [0, {self.time_s[-1]:g}] s, "
                              f"got [{t0:g}, {t1:g}]")
         t = self.time_s[keep]
+        check_trace(t, self.speed_mps[keep], f"window [{t0:g}, {t1:g}] s of cycle {self.name}")
         return Cycle(f"{self.name}[{t[0]:g}-{t[-1]:g} s]", t - t[0], self.speed_mps[keep], self.grade_rad[keep],
                      self.segment[keep])
 
@@ -150,26 +183,24 @@ def load_cycle(spec: str, base_dir: Path | None = None) -> Cycle:
         if not path.is_file():
             raise CycleError(f"cycle file {path} not found (and {spec!r} is not a built-in cycle: "
                              f"{', '.join(sorted(BUILTIN_CYCLES))})")
+    if path.stat().st_size > MAX_FILE_BYTES:
+        raise CycleError(f"cycle file {path}: {path.stat().st_size} bytes; a cycle file is at most {MAX_FILE_BYTES} "
+                         "bytes")
     try:
         df = pd.read_csv(path, comment="#")
     except Exception as exc:  # pandas raises several types for malformed files
-        raise CycleError(f"cycle file {path}: cannot be read as CSV ({exc})") from None
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise CycleError(f"cycle file {path}: cannot be read as CSV ({first[:80]})") from None
     for col in ("time_s", "speed_mps"):
         if col not in df.columns:
-            raise CycleError(f"cycle file {path}: missing column {col!r} (columns found: {list(df.columns)})")
+            found = ", ".join(map(str, df.columns))
+            raise CycleError(f"cycle file {path}: missing column {col!r} (columns found: {found[:80]})")
     try:
         t = df["time_s"].to_numpy(float)
         v = df["speed_mps"].to_numpy(float)
     except ValueError:
         raise CycleError(f"cycle file {path}: time_s and speed_mps must be numbers") from None
-    if len(t) < 2:
-        raise CycleError(f"cycle file {path}: needs at least two rows")
-    if not np.all(np.isfinite(t)) or not np.all(np.isfinite(v)):
-        raise CycleError(f"cycle file {path}: time_s and speed_mps must be finite numbers")
-    if np.any(np.diff(t) <= 0):
-        raise CycleError(f"cycle file {path}: time_s must be strictly increasing")
-    if np.any(v < 0):
-        raise CycleError(f"cycle file {path}: speed_mps must be >= 0 (row {int(np.argmax(v < 0)) + 1})")
+    check_trace(t, v, f"cycle file {path}")
     if "grade_rad" in df.columns:
         grade = df["grade_rad"].to_numpy(float)
     elif "grade_percent" in df.columns:

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hhv_nlp import interrupts
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import gas
@@ -285,6 +286,7 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
     for k in range(N - 1, -1, -1):
         C = step_costs(k, v_g, J[k + 1], dp_grid)[0]
         J[k] = C.min(axis=1)
+        interrupts.check()
         if not quiet and (N - k) % report == 0:
             print(f"  dp backward: stage {N - k}/{N}")
     if not np.isfinite(_interp_finite(np.array([soc_initial]), soc_g, J[0])[0]):
@@ -446,6 +448,7 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
     for k in range(N - 1, -1, -1):
         C = step_costs(k, v_states, T_states, J[k + 1])[0]
         J[k] = C.min(axis=1).reshape(S.shape)
+        interrupts.check()
         if not quiet and (N - k) % report == 0:
             print(f"  dp backward (SOC x T {options.soc_points} x {options.temperature_points}): stage {N - k}/{N}")
     J0 = float(_interp2_finite(np.array([soc_initial]), np.array([T_start]), soc_g, T_g, J[0])[0])

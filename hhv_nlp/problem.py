@@ -8,11 +8,10 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import yaml
 
 from hhv_nlp.cycles import BUILTIN_CYCLES, Cycle, CycleError, load_cycle
 from hhv_nlp.data import data_path
@@ -26,7 +25,8 @@ from hhv_nlp.ocp.benchmark import (
     read_warm_start,
 )
 from hhv_nlp.ocp.envelope import ENVELOPE_ONLY, ENVELOPE_UNUSED
-from hhv_nlp.schema import REQUIRED, Field, ProblemError, validate
+from hhv_nlp.schema import REQUIRED, Field, ProblemError, short, validate
+from hhv_nlp.yaml_input import read_yaml
 
 # Table 1 of the paper: design variables and their bounds.
 DESIGN_BOUNDS: dict[str, tuple[float, float, str]] = {
@@ -107,6 +107,7 @@ VEHICLE_SPEC: dict[str, Any] = {
     "design": DESIGN_SPEC,
 }
 
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}")
 TASKS = ("simulate", "acceleration", "gradeability", "dp", "benchmark")
 CONTROLLERS = ("stock", "baseline_rules")
 
@@ -141,7 +142,7 @@ class Problem:
     name: str
     task: str
     source: Path
-    vehicle_name: str
+    vehicle_name: str  # the vehicle file as resolved
     vehicle: dict
     powertrain: str
     design: dict[str, float]
@@ -156,22 +157,12 @@ class Problem:
     description: str = ""
     file_hash: str = ""
     raw: dict = field(default_factory=dict)
+    vehicle_spec: str = "fmtv"  # as the problem file names it: a built-in name or a path relative to the file
+    cycle_path: Path | None = None  # the cycle's CSV file when it is not a built-in cycle
 
 
 def _read_yaml(path: Path) -> Any:
-    if not path.is_file():
-        raise ProblemError(f"{path}: file not found")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ProblemError(f"{path}: cannot be read ({exc})") from None
-    try:
-        return yaml.safe_load(text), text
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        loc = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ProblemError(f"{path}: not valid YAML{loc}: {problem}") from None
+    return read_yaml(path)
 
 
 def load_vehicle(spec: str, base_dir: Path | None = None, overrides: dict | None = None,
@@ -183,22 +174,33 @@ def load_vehicle(spec: str, base_dir: Path | None = None, overrides: dict | None
         path = Path(spec)
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
-        if not path.is_file():
+        if not path.exists():
             raise ProblemError(f"{origin}: key 'vehicle': file {path} not found (built-in vehicles: fmtv)")
     data, _ = _read_yaml(path)
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ProblemError(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}")
     data = copy.deepcopy(data)
     for dotted, value in (overrides or {}).items():
+        key = short(str(dotted))[1:-1]
         parts = str(dotted).split(".")
         node = data
         node_spec: Any = VEHICLE_SPEC
-        for p in parts[:-1]:
+        for i, p in enumerate(parts[:-1]):
             if not isinstance(node_spec, dict) or p not in node_spec or not isinstance(node_spec[p], dict):
-                raise ProblemError(f"{origin}: key 'vehicle_overrides.{dotted}': no such vehicle parameter group "
-                                   f"'{p}'")
+                raise ProblemError(f"{origin}: key 'vehicle_overrides.{key}': no such vehicle parameter group "
+                                   f"{short(p)}")
             node_spec = node_spec[p]
-            node = node.setdefault(p, {})
+            child = node.get(p)
+            if child is None:
+                child = node[p] = {}
+            if not isinstance(child, dict):
+                raise ProblemError(f"{path}: key '{'.'.join(parts[:i + 1])}': expected a mapping of keys, got "
+                                   f"{short(child)} (vehicle_overrides.{key} from {origin} cannot apply)")
+            node = child
         if not isinstance(node_spec, dict) or parts[-1] not in node_spec:
-            raise ProblemError(f"{origin}: key 'vehicle_overrides.{dotted}': no such vehicle parameter")
+            raise ProblemError(f"{origin}: key 'vehicle_overrides.{key}': no such vehicle parameter")
         node[parts[-1]] = value
     where = f"{path}" if not overrides else f"{path} (with vehicle_overrides from {origin})"
     v = validate(data, VEHICLE_SPEC, where)
@@ -248,6 +250,10 @@ def load_problem(path: str | Path) -> Problem:
     if not isinstance(data, dict):
         raise ProblemError(f"{src}: expected a mapping of keys at the top level, got {type(data).__name__}")
     p = validate(data, PROBLEM_SPEC, src)
+    if not NAME_PATTERN.fullmatch(p["name"]):
+        raise ProblemError(f"{src}: key 'name': expected a plain name (letters, digits, '_', '-' and '.', at most "
+                           f"100 characters, not starting with '.'; it names the folder results/<name>/), got "
+                           f"{short(p['name'])}")
     base = path.resolve().parent
     vpath, vehicle = load_vehicle(p["vehicle"], base, p["vehicle_overrides"], src)
     design = dict(vehicle["design"])
@@ -271,6 +277,8 @@ def load_problem(path: str | Path) -> Problem:
         except CycleError as exc:
             raise ProblemError(f"{src}: key 'cycle_window_s': {exc}") from None
     _check_segments(cycle, vehicle, src, p["cycle"])
+    if p["powertrain"] == "hybrid":
+        _check_pressure_limit(vehicle, design, src)
     if p["output"] is not None:
         out = Path(p["output"])
         out = out if out.is_absolute() else base / out
@@ -295,7 +303,8 @@ def load_problem(path: str | Path) -> Problem:
                    accumulator_fidelity=p["model"]["accumulator"], controller=controller, solver=solver,
                    soc_initial=p["soc"]["initial"], soc_final=p["soc"]["final"],
                    output=out, description=p["description"], file_hash=hashlib.sha256(text.encode()).hexdigest(),
-                   raw=data)
+                   raw=data, vehicle_spec=p["vehicle"],
+                   cycle_path=None if p["cycle"] in BUILTIN_CYCLES else (base / p["cycle"]).resolve())
 
 
 def _results_folder(spec: str, key: str, other: str, base: Path, cycle: Cycle, fidelity: str, src: str) -> str:
@@ -369,6 +378,10 @@ BENCHMARK_SPEC = {
     "relaxed_retry": Field("str", "rules", choices=RELAXED_RETRIES),
     "search_from": Field("str", "none"),  # none | a results folder whose gears and clutch start the search
 }
+SIMULATE_SPEC = {
+    # a run that misses the trace is a failure (exit 1) unless this is true: then its figures are reported
+    "allow_trace_miss": Field("bool", False),
+}
 GRADEABILITY_SPEC = {
     "grades_percent": Field("numbers", [2.0, 3.0], lo=0.0, hi=40.0, min_length=1),
     "min_speeds_mph": Field("numbers", [55.0, 45.0], lo=0.0, hi=100.0, min_length=1),
@@ -424,7 +437,25 @@ def _solver_options(p: dict, design: dict, src: str) -> dict:
         if p["powertrain"] != "hybrid":
             raise ProblemError(f"{src}: key 'powertrain': task dp optimises the hybrid's power split (hybrid)")
         return o
+    if p["task"] == "simulate":
+        return validate(raw, SIMULATE_SPEC, src, "solver.")
     return validate(raw, {}, src, "solver.")
+
+
+def _check_pressure_limit(vehicle: dict, design: dict, src: str) -> None:
+    """The accumulator's pressure limit must lie above its precharge pressure (the empty accumulator at ambient
+    temperature): below it no state of charge is allowed at all, and every solver would report nonsense."""
+    from hhv_nlp.models import accumulator as acc
+
+    d = acc.AccumulatorDesign(design["acc_fluid_volume_l"] * 1e-3, design["acc_gas_volume_min_l"] * 1e-3,
+                              design["acc_gas_mass_kg"])
+    th = acc.AccumulatorThermal(ambient_temperature_k=vehicle["accumulator"]["ambient_temperature_k"])
+    p0_bar = float(acc.precharge_pressure(d, th)) / 1e5
+    p_max = vehicle["accumulator"]["max_pressure_bar"]
+    if p_max <= p0_bar:
+        raise ProblemError(f"{src}: key 'accumulator.max_pressure_bar' (vehicle file or vehicle_overrides): "
+                           f"{p_max:g} bar is not above the precharge pressure of this design, {p0_bar:.1f} bar "
+                           "(the empty accumulator at ambient temperature): no state of charge would be allowed")
 
 
 def _check_segments(cycle: Cycle, vehicle: dict, src: str, spec: str) -> None:

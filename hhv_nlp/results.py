@@ -16,6 +16,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from hhv_nlp.interrupts import deferred
+from hhv_nlp.output_folder import apply_umask, write_marker
+
 
 @dataclass
 class Results:
@@ -35,10 +38,13 @@ class Results:
 
 def write_results(results: Results, out_dir: Path, meta: dict,
                   figures: Callable[[Results, Path], list[str]] | None = None) -> Path:
-    """Write summary.json, timeseries.csv and figures into ``out_dir`` atomically; returns ``out_dir``."""
+    """Write summary.json, timeseries.csv and figures into ``out_dir`` atomically; returns ``out_dir``.
+
+    The caller checks ``out_dir`` first (:func:`hhv_nlp.output_folder.check_output_path`): it is replaced whole.
+    """
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-{os.getpid()}-", dir=out_dir.parent))
     try:
         summary = results.full_summary(meta)
         figs: list[str] = []
@@ -49,18 +55,66 @@ def write_results(results: Results, out_dir: Path, meta: dict,
         if figures is not None:
             figs = figures(results, tmp)
         summary["figures"] = figs
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
-        backup = None
-        if out_dir.exists():
-            backup = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
-            os.replace(out_dir, backup)
-        os.replace(tmp, out_dir)
-        if backup is not None:
-            shutil.rmtree(backup, ignore_errors=True)
+        (tmp / "summary.json").write_text(json_text(summary))
+        write_marker(tmp, results.task)
+        apply_umask(tmp)
+        install_folder(tmp, out_dir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out_dir
+
+
+def install_folder(tmp: Path, out_dir: Path) -> None:
+    """Move the finished folder ``tmp`` to ``out_dir``, replacing an earlier one; a signal cannot split it, and
+    two processes installing into the same parent folder take turns (a lock on the parent folder)."""
+    import fcntl
+
+    parent_fd = os.open(out_dir.parent, os.O_RDONLY)
+    try:
+        fcntl.flock(parent_fd, fcntl.LOCK_EX)
+        with deferred():
+            _swap(tmp, out_dir)
+    finally:
+        os.close(parent_fd)  # releases the lock
+
+
+def _swap(tmp: Path, out_dir: Path) -> None:
+    backup = None
+    if out_dir.exists():
+        backup = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
+        if backup.exists():
+            shutil.rmtree(backup)
+        os.replace(out_dir, backup)
+    try:
+        os.replace(tmp, out_dir)
+    except BaseException:
+        if backup is not None:
+            os.replace(backup, out_dir)
+        raise
+    if backup is not None:
+        shutil.rmtree(backup, ignore_errors=True)
+
+
+def json_text(data: dict) -> str:
+    """Strict JSON (no NaN or Infinity, which JSON does not have: such a value is written as null)."""
+    return json.dumps(_finite(data), indent=2, default=_json_default, allow_nan=False) + "\n"
+
+
+def _finite(o):
+    import math
+
+    import numpy as np
+
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _finite(o.tolist())
+    if isinstance(o, (float, np.floating)):
+        return float(o) if math.isfinite(o) else None
+    return o
 
 
 def _json_default(o):

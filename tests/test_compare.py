@@ -9,8 +9,8 @@ from hhv_nlp.cli import main
 @pytest.fixture(scope="module")
 def two_runs(tmp_path_factory):
     d = tmp_path_factory.mktemp("cmp")
-    (d / "c.yaml").write_text("name: c\ntask: simulate\npowertrain: conventional\ncycle: udds\n")
-    (d / "h.yaml").write_text("name: h\ntask: simulate\npowertrain: hybrid\ncycle: udds\n")
+    (d / "c.yaml").write_text("name: c\ntask: simulate\npowertrain: conventional\ncycle: wvu_city\n")
+    (d / "h.yaml").write_text("name: h\ntask: simulate\npowertrain: hybrid\ncycle: wvu_city\n")
     assert main(["solve", str(d / "c.yaml"), "--out", str(d / "conv"), "--quiet"]) == 0
     assert main(["solve", str(d / "h.yaml"), "--out", str(d / "hyb"), "--quiet"]) == 0
     return d
@@ -37,7 +37,7 @@ def test_compare_bad_inputs(two_runs, tmp_path, capsys):
     assert main(["compare", str(two_runs / "hyb")]) == 2
     assert main(["compare", str(two_runs / "hyb"), str(tmp_path)]) == 2
     assert "not a results folder" in capsys.readouterr().err
-    (tmp_path / "n.yaml").write_text("name: n\ntask: simulate\npowertrain: conventional\ncycle: nycc\n")
-    assert main(["solve", str(tmp_path / "n.yaml"), "--out", str(tmp_path / "nycc"), "--quiet"]) == 0
-    assert main(["compare", str(two_runs / "hyb"), str(tmp_path / "nycc")]) == 2
+    (tmp_path / "n.yaml").write_text("name: n\ntask: simulate\npowertrain: conventional\ncycle: cbd_truck\n")
+    assert main(["solve", str(tmp_path / "n.yaml"), "--out", str(tmp_path / "cbd"), "--quiet"]) == 0
+    assert main(["compare", str(two_runs / "hyb"), str(tmp_path / "cbd")]) == 2
     assert "same cycle" in capsys.readouterr().err

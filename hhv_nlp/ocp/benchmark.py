@@ -100,6 +100,7 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
+from hhv_nlp import interrupts
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import gas
@@ -674,6 +675,7 @@ class BenchmarkNLP:
         t0 = time.perf_counter()
         with output(quiet):
             sol = solver(**args)
+        interrupts.check()  # CasADi reports a Ctrl-C inside IPOPT as a failed solve
         stats = dict(solver.stats())
         status = stats.get("return_status", "unknown")
         if status not in SUCCESS:

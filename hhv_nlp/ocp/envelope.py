@@ -44,6 +44,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
+from hhv_nlp import interrupts
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import transmit
@@ -229,6 +230,7 @@ class EnvelopeNLP(BenchmarkNLP):
         with output(quiet):
             sol = solver(x0=np.clip(self._join(S0, Z0), lbx, ubx), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
                          p=self.soc_final)
+        interrupts.check()  # CasADi reports a Ctrl-C inside IPOPT as a failed solve
         stats = solver.stats()
         status, it = stats.get("return_status", "unknown"), int(stats.get("iter_count", 0))
         t = time.perf_counter() - t0

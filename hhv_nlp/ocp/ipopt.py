@@ -11,6 +11,8 @@ import os
 
 import casadi as ca
 
+from hhv_nlp import interrupts
+
 STATUS_MEANING = {
     "Solve_Succeeded": "optimal solution found",
     "Solved_To_Acceptable_Level": "solution found to IPOPT's acceptable (looser) tolerances",
@@ -31,6 +33,13 @@ STATUS_MEANING = {
     "cycle_not_followable": "some interval demands more tractive force than the engine in any gear plus the PM at "
                             "full stroke and the pressure limit can give: the truck cannot follow this cycle",
     "target_speed_not_reached": "the truck does not reach the target speed within the time limit",
+    "grade_not_climbable": "no gear holds any steady speed on this grade with the engine alone: the truck cannot "
+                           "climb it",
+    "cross_check_failed": "two independent methods disagree: one of them failed on this input; the result is not "
+                          "reported",
+    "trace_not_followed": "the truck cannot follow the cycle in some intervals (it lacks the tractive force): the "
+                          "fuel figures would not be those of this cycle; set solver.allow_trace_miss: true to "
+                          "report them anyway",
 }
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -66,8 +75,10 @@ def solve_opti(opti: ca.Opti, what: str, quiet: bool = True, max_iter: int = 300
     try:
         sol = opti.solve()
     except RuntimeError:
+        interrupts.check()  # CasADi reports a Ctrl-C inside IPOPT as a failed solve
         stats = opti.stats()
         raise SolverFailure(what, stats.get("return_status", "unknown"), stats.get("iter_count")) from None
+    interrupts.check()
     stats = sol.stats()
     if stats.get("return_status") not in SUCCESS:
         raise SolverFailure(what, stats.get("return_status", "unknown"), stats.get("iter_count"))

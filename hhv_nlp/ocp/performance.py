@@ -17,6 +17,7 @@ gear wins. Cross-check: a bracketing root-find of the force balance.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -430,7 +431,6 @@ def _acceleration_phase_nlp(truck: Truck, v_target: float, soc0: float, fidelity
     t25 = _first_crossing(t_arr, v_arr, 25 * MPH)
     return {"time_s": float(sol.value(obj_t)), "time_25mph_s": t25, "shift_speeds_mps": shift_speeds,
             "status": stats["return_status"], "iterations": int(stats["iter_count"]),
-            "solve_seconds": float(stats.get("t_wall_total", 0.0)),
             "trace": {"time_s": t_arr, "speed_mps": v_arr, "gear": np.array(out_g), "soc": np.array(out_soc),
                       "engine_speed_rad_s": np.array(out_w)}}
 
@@ -503,6 +503,10 @@ def gradeability_rootfind(truck: Truck, grade_rad: float) -> dict:
     return best
 
 
+GRADE_AGREEMENT_MPS = 0.05  # NLP against root-find: a larger gap means one of them failed
+GRADE_START_SAMPLES = 60  # speeds per gear sampled for the gradeability NLP's start
+
+
 def gradeability_nlp(truck: Truck, grade_rad: float, quiet: bool = True) -> dict:
     """For each locked gear: max v s.t. excess force >= 0 and engine-speed limits (IPOPT); best gear wins."""
     dl = truck.driveline
@@ -512,17 +516,19 @@ def gradeability_nlp(truck: Truck, grade_rad: float, quiet: bool = True) -> dict
         if g in dl.converter_gears:
             continue
         v_lo, v_hi = locked_gear_speed_range(truck, g)
-        if float(excess_force(truck, v_lo, g, grade_rad)) < 0 and float(excess_force(
-                truck, 0.5 * (v_lo + v_hi), g, grade_rad)) < 0 and float(excess_force(truck, v_hi * 0.97, g,
-                                                                                       grade_rad)) < 0:
-            per_gear[g] = None  # the gear cannot hold any speed on this grade (checked before posing the NLP)
+        # a start inside the feasible band: the band can be narrow and low in the gear's range on a steep grade,
+        # where a start near the top lets IPOPT end infeasible; no sample feasible: the gear cannot hold a speed
+        samples = np.linspace(v_lo, v_hi, GRADE_START_SAMPLES)
+        feasible = [v for v in samples if float(excess_force(truck, v, g, grade_rad)) >= 0]
+        if not feasible:
+            per_gear[g] = None
             continue
         opti = ca.Opti()
         v = opti.variable()
         opti.subject_to(opti.bounded(v_lo, v, v_hi))
         opti.subject_to(excess_force(truck, v, g, grade_rad) / 1e3 >= 0)
         opti.minimize(-v)
-        opti.set_initial(v, v_hi * 0.97)
+        opti.set_initial(v, feasible[-1])
         try:
             sol, stats = solve_opti(opti, f"gradeability NLP, gear {g}", quiet)
         except SolverFailure as exc:
@@ -561,9 +567,11 @@ def run_acceleration(problem, quiet: bool = True):
             print(f"  acceleration case {case['label']}: s = {case['engine_scale']}, SOC0 = {case['soc_initial']}")
         sim = full_throttle_simulation(truck, v_target, case["soc_initial"], problem.accumulator_fidelity,
                                        o["shift_time_s"], use_pm)
+        t_case = time.perf_counter()
         nlp = acceleration_nlp(truck, v_target, case["soc_initial"], problem.accumulator_fidelity,
                                o["shift_time_s"], use_pm, sim, o["intervals_per_phase"], o["transcription"],
                                o["max_time_s"], quiet, o["max_iter"], o["pm_min_stroke"])
+        t_case = time.perf_counter() - t_case  # posing and solving the case's phase NLPs
         rows.append({
             "label": case["label"], "engine_scale": case["engine_scale"], "soc_initial": case["soc_initial"],
             "pm_assist": use_pm, "nlp_time_s": nlp["time_s"], "nlp_time_25mph_s": nlp["time_25mph_s"],
@@ -573,8 +581,7 @@ def run_acceleration(problem, quiet: bool = True):
             "simulation_shift_speeds_mph": [x / MPH for x in sim["shift_speeds_mps"]],
             "nlp_final_gear": nlp["final_gear"], "limit_s": o["limit_s"],
             "meets_limit": bool(nlp["time_s"] < o["limit_s"]),
-            "solver": {"status": nlp["status"], "iterations": nlp["iterations"],
-                       "solve_seconds": nlp["solve_seconds"]},
+            "solver": {"status": nlp["status"], "iterations": nlp["iterations"], "solve_seconds": t_case},
         })
         tr = nlp["trace"]
         traces.append(pd.DataFrame({"case": case["label"], "source": "nlp", "time_s": tr["time_s"],
@@ -616,10 +623,17 @@ def run_gradeability(problem, quiet: bool = True):
     o = problem.solver
     truck = _case_truck(problem, problem.design["engine_scale"])
     rows, table = [], []
+    t0 = time.perf_counter()
     for grade, limit in zip(o["grades_percent"], o["min_speeds_mph"], strict=True):
         th = float(np.arctan(grade / 100.0))
         nlp = gradeability_nlp(truck, th, True)  # one-variable NLPs: their logs would only be noise
         ref = gradeability_rootfind(truck, th)
+        if nlp["gear"] is None and ref["gear"] is None:
+            raise SolverFailure(f"gradeability on a {grade:g} % grade", "grade_not_climbable", solver="model")
+        if nlp["gear"] is None or abs(nlp["speed_mps"] - ref["speed_mps"]) > GRADE_AGREEMENT_MPS:
+            found = "no speed" if nlp["gear"] is None else f"{nlp['speed_mps'] / MPH:.2f} mph"
+            raise SolverFailure(f"gradeability on a {grade:g} % grade: the NLP found {found}, the root-find "
+                                f"{ref['speed_mps'] / MPH:.2f} mph", "cross_check_failed", solver="model")
         if not quiet:
             print(f"  gradeability {grade:g} %: {nlp['speed_mps'] / MPH:.2f} mph, {nlp['iterations']} IPOPT "
                   "iterations over the gears")
@@ -637,7 +651,7 @@ def run_gradeability(problem, quiet: bool = True):
     summary = {"engine_scale": problem.design["engine_scale"], "grades": rows, "design": dict(problem.design),
                "solver": {"name": "IPOPT (one NLP per gear)", "status": "ok",
                           "iterations": sum(r["iterations"] for r in rows), "build_seconds": 0.0,
-                          "solve_seconds": 0.0},
+                          "solve_seconds": time.perf_counter() - t0},
                "paragraph": f"{problem.name}: gradeability (engine only, s = {problem.design['engine_scale']:g})"
                             "\n  " + "\n  ".join(lines)}
     res = Results("gradeability", problem.name, summary, None, {"gradeability_per_gear": pd.DataFrame(table)})
