@@ -20,7 +20,10 @@ def hybrid_truck(fmtv_vehicle):
 
 @pytest.fixture(scope="session")
 def thermal_dp_on_launches(hybrid_truck, launch_cycle):
-    """The 201 x 21 thermal DP on the two-launch cycle, SOC 0.3 -> 0.3 (for the tests of both NLP methods)."""
+    """The 201 x 21 thermal DP on the two-launch cycle, SOC 0.3 -> 0.3 (for the tests of both NLP methods).
+
+    One of the costliest fixtures (43 s of the whole run on a loaded 2-core machine): a test that uses it is marked
+    ``slow``."""
     from hhv_nlp.dp import DPOptions, solve_dp
 
     return solve_dp(hybrid_truck, launch_cycle, "thermal", 0.3, 0.3, DPOptions(soc_points=201, temperature_points=21))

@@ -62,6 +62,7 @@ def test_isentrope_matches_ode():
     assert acc.gas_temperature("adiabatic", DESIGN, th, sol.y[0][-1]) == pytest.approx(sol.y[1][-1], abs=1e-6)
 
 
+@pytest.mark.slow
 def test_wall_heat_transfer_relaxes_to_ambient():
     th = acc.AccumulatorThermal(wall_conductance_w_k=200.0)
     v1 = acc.specific_volume_from_soc(DESIGN, 1.0)

@@ -14,6 +14,9 @@ from hhv_nlp.dp import DPOptions, dp_results, solve_dp
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.ocp.benchmark import (
+    I_B,
+    I_E,
+    I_TPM,
     I_XM,
     I_XP,
     BenchmarkNLP,
@@ -41,11 +44,13 @@ def solved(truck, launch_cycle):
     return c, nlp, dp
 
 
+@pytest.mark.slow
 def test_relaxed_bound_is_below_the_integer_result(solved):
     c, nlp, _ = solved
     assert_integer_solution(c, nlp, 0.3)
 
 
+@pytest.mark.slow
 def test_nlp_and_dp_agree_on_a_short_cycle(solved):
     """Same model and step rule. Measured (2026-12-15, filled trust moves): NLP 0.11 % above the
     801-point DP (0.82 % before any search), the clutch in the same state in 81 % of the moving intervals and,
@@ -65,19 +70,20 @@ def test_nlp_and_dp_agree_on_a_short_cycle(solved):
     assert np.all(nlp.x[first_stop] < 0) and np.all(dp.x[first_stop] < 0)
 
 
+@pytest.mark.slow
 def test_nlp_model_reproduces_the_dp_trajectory(truck, solved):
     """The DP's controls, put into the NLP's interval model, satisfy its defects and give the DP's fuel."""
     c, _, dp = solved
     nlp = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3)
     N, G = c.n_intervals, nlp.G
     Z = np.zeros((nlp.nz, N))
-    Z[0], Z[1], Z[2] = np.maximum(dp.x, 0), np.maximum(-dp.x, 0), dp.x != 0
-    Z[3] = dp.T_pm / 1e3
+    Z[I_XP], Z[I_XM], Z[I_E] = np.maximum(dp.x, 0), np.maximum(-dp.x, 0), dp.x != 0
+    Z[I_TPM] = dp.T_pm / 1e3
     T_eng = np.where(nlp.moving, nlp.T_req - dp.T_pm, 0.0)
     onehot = (np.arange(1, G + 1)[:, None] == dp.gear[None, :]) & nlp.moving[None, :]
     Z[5:5 + G] = onehot
     Z[5 + G:] = np.maximum(onehot * np.maximum(T_eng, 0.0) / 1e3, nlp.Tg_min * onehot)
-    Z[4] = np.where(nlp.moving, Z[5 + G:].sum(axis=0) - T_eng / 1e3, 0.0)
+    Z[I_B] = np.where(nlp.moving, Z[5 + G:].sum(axis=0) - T_eng / 1e3, 0.0)
     X = nlp._join(np.array([dp.soc]), Z)
     eq, ineq = nlp.residuals(X)
     assert np.max(np.abs(eq[0])) < 1e-7  # the DP's trapezoidal step is the NLP's defect
@@ -88,6 +94,7 @@ def test_nlp_model_reproduces_the_dp_trajectory(truck, solved):
     assert fuel.sum() == pytest.approx(dp.fuel_g.sum(), rel=2e-3)
 
 
+@pytest.mark.slow
 def test_thermal_fidelity_solves_and_heats_the_gas(truck, launch_cycle):
     c = launch_cycle
     sol = solve_benchmark(truck, c, "thermal", 0.3, 0.3, BenchmarkOptions(relaxed_only=True))
@@ -99,6 +106,7 @@ def test_thermal_fidelity_solves_and_heats_the_gas(truck, launch_cycle):
     assert sol.T_gas[0] == pytest.approx(T_amb)
 
 
+@pytest.mark.slow
 def test_thermal_nlp_and_thermal_dp_agree_on_a_short_cycle(truck, launch_cycle, thermal_dp_on_launches):
     """The issue's thermal tolerance is 1 %; measured 0.4 % against the 401 x 41 DP (docs/benchmark.md)."""
     nlp = solve_benchmark(truck, launch_cycle, "thermal", 0.3, 0.3, BenchmarkOptions())
@@ -107,17 +115,19 @@ def test_thermal_nlp_and_thermal_dp_agree_on_a_short_cycle(truck, launch_cycle, 
     assert np.max(np.abs(nlp.T_gas - dp.T_gas)) < 10.0  # both heat and cool the gas alike
 
 
+@pytest.mark.slow
 def test_warm_start_from_the_rules_is_only_a_starting_point(truck, launch_cycle):
     c = launch_cycle
     nlp = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions(warm_start="rules"))
     guess = nlp.rules_guess()
     S, Z = nlp._split(guess)
-    assert S[0, 0] == pytest.approx(0.3) and np.any(Z[0] > 0)  # the rules' SOC and strokes
+    assert S[0, 0] == pytest.approx(0.3) and np.any(Z[I_XP] > 0)  # the rules' SOC and strokes
     sol = nlp.solve()
     assert sol.relaxed_cost <= sol.total_cost + 1e-9
     assert np.isfinite(sol.total_cost) and sol.soc[-1] == pytest.approx(0.3, abs=2e-3)
 
 
+@pytest.mark.slow
 def test_warm_start_from_a_dp_result_folder(truck, solved, tmp_path):
     """``warm_start`` naming a results folder: the DP's time series is the first guess (its SOC, strokes and
     gears), and the NLP optimises from there to a result as good as its own (it is only a start)."""
@@ -146,6 +156,7 @@ def test_warm_start_from_a_dp_result_folder(truck, solved, tmp_path):
         read_warm_start(tmp_path / "none", c.n_intervals, False)
 
 
+@pytest.mark.slow
 def test_search_from_an_earlier_result_goes_on_with_its_integers(truck, solved, tmp_path):
     """``search_from`` naming a results folder: the integer problem with that result's gears and clutch, then the
     clutch search from there. From the rounding's result (no search) the search lowers the cost or keeps it, the
@@ -209,6 +220,7 @@ def test_collocation_error_shrinks_with_the_order_of_the_rule(truck, method, ord
     assert np.all(ratios > 0.75 * 2**order), (errors, ratios)
 
 
+@pytest.mark.slow
 def test_cli_benchmark_writes_relaxed_and_integer_results(tmp_path, solve_cli):
     (tmp_path / "c.csv").write_text("time_s,speed_mps\n" + "".join(f"{t},{v}\n" for t, v in enumerate(
         [0, 0.8, 1.6, 2.4, 3.2, 4.0, 4.0, 3.0, 2.0, 1.0, 0.0])))
@@ -228,6 +240,7 @@ def test_cli_benchmark_bad_option_exit_2(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_a_continuation_step_at_its_iteration_limit_hands_on_only_a_feasible_iterate(truck, launch_cycle):
     """Continuation steps only prepare the rounding: at the iteration limit their last iterate is used if it meets
     the constraints to FEASIBLE_AT_LIMIT (and noted), never otherwise; without the flag a solve always raises.
@@ -267,6 +280,7 @@ def test_a_continuation_step_at_its_iteration_limit_hands_on_only_a_feasible_ite
                 nlp._run(x, lbx, ubx, "step", True, feasible_at_limit=True)
 
 
+@pytest.mark.slow
 def test_acceptable_stop_ends_with_ipopts_acceptable_status_near_the_optimum(truck, launch_cycle):
     opts = BenchmarkOptions(relaxed_only=True, acceptable_tol=1e-2, acceptable_obj_change_tol=1e-6)
     loose = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, opts).solve()
@@ -276,6 +290,7 @@ def test_acceptable_stop_ends_with_ipopts_acceptable_status_near_the_optimum(tru
     assert loose.relaxed_cost == pytest.approx(tight.relaxed_cost, abs=0.05)  # grams
 
 
+@pytest.mark.slow
 def test_defect_multipliers_are_the_costate(truck, launch_cycle):
     """The clutch search prices SOC with the defect multipliers lambda_k as -dV/ds (V: cost-to-go). From the KKT
     conditions, independently of the pricing code: after the last interval (truck stopped, unit declutched, so
@@ -301,6 +316,7 @@ def test_defect_multipliers_are_the_costate(truck, launch_cycle):
     assert np.all(lam[launch_cycle.v_mean > 1e-3] > 0)
 
 
+@pytest.mark.slow
 def test_clutch_search_never_raises_the_cost_and_prices_its_own_solution(truck, launch_cycle):
     """With its own strokes the integer solution's defects vanish, so the price of the current decision is the
     interval's fuel; the search keeps only re-solved improvements."""
@@ -363,6 +379,7 @@ def test_window_reallocation_moves_the_windows_soc_use_between_its_intervals():
     assert choice.tolist() == [2, 2] and saving == 0.0 and miss == 0.0
 
 
+@pytest.mark.slow
 def test_window_search_lowers_the_short_cycle_to_the_dp(truck, solved):
     """The window search after the clutch search keeps only re-solved improvements, and on the tests' cycle it
     takes the NLP from +0.11 % to within 0.1 % of the DP (186.20 -> 186.06 g against 185.99 g,
@@ -376,6 +393,7 @@ def test_window_search_lowers_the_short_cycle_to_the_dp(truck, solved):
     assert set(np.unique(nlp_w.engaged)) <= {0.0, 1.0} and np.all(nlp_w.x[nlp_w.engaged == 0] == 0)
 
 
+@pytest.mark.slow
 def test_a_failed_window_re_solve_is_tried_again_without_the_strokes(truck, launch_cycle, solved):
     """The first window re-solve fails (made to, by IPOPT's own iteration limit of one iteration): the same move
     is re-solved from the guess without the window's strokes, with the same gears and clutch, and noted; the cost
@@ -402,6 +420,7 @@ def test_a_failed_window_re_solve_is_tried_again_without_the_strokes(truck, laun
     assert set(np.unique(sol.engaged)) <= {0.0, 1.0}
 
 
+@pytest.mark.slow
 def test_a_local_window_re_solve_holds_the_rest_and_stays_feasible(truck, launch_cycle, solved):
     """With window_search_margin every window re-solve frees only its window and that many intervals either side,
     solved as their own NLP on the sub-cycle between the best solution's states: the rest is exactly the best
@@ -444,6 +463,7 @@ def test_a_local_window_re_solve_holds_the_rest_and_stays_feasible(truck, launch
     assert sol.soc[-1] == pytest.approx(0.3, abs=2e-3) and len(sol.soc) == N + 1
 
 
+@pytest.mark.slow
 def test_window_search_polish_re_solves_the_whole_cycle_with_the_best_integers(truck, launch_cycle):
     """With window_search_polish, once the local windows run out the whole cycle is re-solved with the best
     solution's own gears and clutch (no window of it held), at most as often as asked; the result never ends above
@@ -472,31 +492,32 @@ def test_window_search_polish_re_solves_the_whole_cycle_with_the_best_integers(t
     assert set(np.unique(sol.engaged)) <= {0.0, 1.0} and np.all(sol.x[sol.engaged == 0] == 0)
 
 
+@pytest.mark.slow
 def test_a_relaxed_solve_failing_from_its_start_is_solved_again_from_the_rules(truck, launch_cycle):
-    """A start IPOPT cannot evaluate (not a number) fails with Invalid_Number_Detected; with the default
-    relaxed_retry the relaxed solve is done again from the rules' simulation, noted, and the result is the
+    """A start IPOPT cannot evaluate (not a number, given to solve) fails with Invalid_Number_Detected; with the
+    default relaxed_retry the relaxed solve is done again from the rules' simulation, noted, and the result is the
     rules-start run's; with relaxed_retry none the failure is reported."""
-    def nlp_with_bad_start(retry):
+    def nlp_and_bad_start(retry):
         nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
                            BenchmarkOptions(clutch_search_passes=0, relaxed_retry=retry))
-        bad = np.full_like(nlp.initial_guess(), np.nan)
-        nlp.warm_start_guess = lambda: bad
-        return nlp
+        return nlp, np.full_like(nlp.initial_guess(), np.nan)
 
-    retried = nlp_with_bad_start("rules")
-    sol = retried.solve()
-    assert any("relaxed solve from the default start: IPOPT Invalid_Number_Detected" in n for n in sol.notes)
+    retried, bad = nlp_and_bad_start("rules")
+    sol = retried.solve(x0=bad)
+    assert any("relaxed solve from the given start: IPOPT Invalid_Number_Detected" in n for n in sol.notes)
     rules = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
                          BenchmarkOptions(clutch_search_passes=0, warm_start="rules")).solve()
     assert sol.relaxed_cost == pytest.approx(rules.relaxed_cost, rel=1e-9)
     assert sol.total_cost == pytest.approx(rules.total_cost, rel=1e-9)
     assert retried.failed_seconds > 0.0  # the failed attempt is counted in the solve time
+    unretried, bad = nlp_and_bad_start("none")
     with pytest.raises(SolverFailure, match="Invalid_Number_Detected"):
-        nlp_with_bad_start("none").solve()
+        unretried.solve(x0=bad)
     with pytest.raises(ValueError, match="unknown relaxed_retry 'rule'"):  # a typo must not turn the retry off
         BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, BenchmarkOptions(relaxed_retry="rule"))
 
 
+@pytest.mark.slow
 def test_failed_solves_are_noted_and_timed(truck, launch_cycle):
     """A continuation step cut off at 2 iterations fails: the run goes on, notes it, and counts its time."""
     nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
@@ -507,6 +528,7 @@ def test_failed_solves_are_noted_and_timed(truck, launch_cycle):
     assert sol.solve_seconds >= nlp.failed_seconds
 
 
+@pytest.mark.slow
 def test_each_iteration_limit_has_its_own_ipopt_instance_built_once(truck, launch_cycle):
     """The limit is IPOPT's own max_iter (an iteration callback's stop came one iterate early around IPOPT's
     restoration phase): a solve cut at 3 iterations reports IPOPT's iteration-limit status after exactly 3,
@@ -522,6 +544,7 @@ def test_each_iteration_limit_has_its_own_ipopt_instance_built_once(truck, launc
     assert stats["return_status"] in SUCCESS and stats["iter_count"] > 3
 
 
+@pytest.mark.slow
 def test_clutch_search_re_solves_are_capped_and_may_hand_on_a_feasible_iterate(truck, launch_cycle):
     """Every search re-solve runs under clutch_search_max_iter and with feasible_at_limit (its last iterate at the
     cap counts only when feasible: test_a_continuation_step_at_its_iteration_limit_hands_on_only_a_feasible_iterate);
@@ -576,6 +599,7 @@ def test_integer_gears_stay_within_the_gears_the_speed_allows(truck, bus_window)
         nlp.bounds(bad, (nlp.ratio > 0).astype(float))
 
 
+@pytest.mark.slow
 def test_nlp_and_a_fine_dp_agree_where_the_pm_is_needed(truck, bus_window):
     """On the bus window the NLP and a DP with fine torque and stroke grids agree within 0.5 % (measured: NLP
     141.99 g, DP 801 SOC x 961 torque x 161 strokes 142.20 g; with the default 121 x 41 the DP is 2.1 % higher, its
@@ -591,6 +615,7 @@ def test_nlp_and_a_fine_dp_agree_where_the_pm_is_needed(truck, bus_window):
     assert coarse.total_cost > dp.total_cost + 1.0  # the grid refinement the DP needs here (grams)
 
 
+@pytest.mark.slow
 def test_rounding_without_the_gear_solve_picks_gears_at_the_continuations_pm_torque(truck, launch_cycle):
     """rounding_gear_solve: false skips the clutch-fixed solve with relaxed gears (one whole-cycle solve of step 3):
     no solve of that kind runs, the result is still an integer solution that meets every constraint, and it does

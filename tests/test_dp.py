@@ -9,6 +9,8 @@ import hhv_nlp.dp as D
 from hhv_nlp.cli import main
 from hhv_nlp.cycles import Cycle, load_cycle
 from hhv_nlp.models import accumulator as acc
+from hhv_nlp.models import pump_motor as pm
+from hhv_nlp.models.driveline import required_input
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.ocp.ipopt import SolverFailure
 
@@ -24,8 +26,7 @@ def tiny_cycle():
 
 def brute_force(truck, cycle, opts, soc0, soc_f):
     """Every control sequence (stroke grid plus the demand-matching stroke) at the exact states."""
-    grid, ratio, w_pm = D.torque_grids(truck, cycle, opts.torque_points)
-    fuel, _, T_req = D._stage_engine_costs(truck, cycle, slice(0, cycle.n_intervals), grid)
+    grid, ratio, w_pm, fuel, _, T_req = D.stage_tables(truck, cycle, opts)
     x_grid = np.linspace(-1, 1, opts.stroke_points)
     v_full, v_empty = acc.soc_bounds_volume(truck.accumulator)
     best = np.inf
@@ -37,8 +38,9 @@ def brute_force(truck, cycle, opts, soc0, soc_f):
             best = min(best, cost + 1e3 * opts.alpha_kg * (soc - soc_f) ** 2)
             return
         if ratio[k] > 0 and np.any(grid[k] != 0):
-            dp0 = D._dp(truck, "isothermal", None, np.array([v]))
-            xd = float(D._stroke_for_demand(truck, T_req[k], ratio[k], w_pm[k], dp0)[0])
+            dp0 = truck.pressure_difference(np.array([v]), np.array([truck.thermal.ambient_temperature_k]))
+            T_shaft = required_input(T_req[k], ratio[k], truck.pm.box_efficiency)  # the demand at the PM's shaft
+            xd = float(pm.stroke_for_torque(truck.pm, truck.pm_displacement_m3, T_shaft, w_pm[k], dp0)[0])
             strokes = list(x_grid) + [xd]
         else:
             strokes = [0.0]
@@ -59,6 +61,7 @@ def brute_force(truck, cycle, opts, soc0, soc_f):
     return best
 
 
+@pytest.mark.slow
 def test_dp_matches_brute_force_enumeration(truck):
     c = tiny_cycle()
     opts = D.DPOptions(soc_points=1601, stroke_points=5, torque_points=41, alpha_kg=0.5)
@@ -108,6 +111,7 @@ def test_cli_dp_unreachable_window_exit_1(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_thermal_dp_without_wall_heat_is_the_adiabatic_dp(truck, launch_cycle):
     """Limit case: with no wall heat transfer the two-state model conserves entropy, so starting on the isentrope
     (the adiabatic model's temperature at the initial SOC) it must give the one-state adiabatic optimum."""
@@ -127,6 +131,7 @@ def test_thermal_dp_without_wall_heat_is_the_adiabatic_dp(truck, launch_cycle):
     assert np.max(np.abs(th.T_gas - T_ad)) < 0.5
 
 
+@pytest.mark.slow
 def test_thermal_dp_wall_heat_and_unreachable_window(truck, launch_cycle):
     c = launch_cycle
     th = D.solve_dp(truck, c, "thermal", 0.3, 0.3, D.DPOptions(soc_points=101, temperature_points=21))

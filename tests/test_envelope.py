@@ -75,6 +75,7 @@ def test_fuel_table_is_the_engine_models_best_gear_and_never_rises_with_pm_torqu
         assert t_min[k] == pytest.approx(tk.min())
 
 
+@pytest.mark.slow
 def test_relaxed_bound_is_below_the_integer_result_and_the_dp(solved):
     c, nlp, dp = solved
     assert_integer_solution(c, nlp, 0.3)
@@ -82,6 +83,7 @@ def test_relaxed_bound_is_below_the_integer_result_and_the_dp(solved):
     assert nlp.status in SUCCESS
 
 
+@pytest.mark.slow
 def test_envelope_and_dp_agree_on_a_short_cycle(solved):
     """Same model and step rule as the 801-point DP; the tolerance is the issue's adiabatic 0.5 %. Measured
     (2026-12-16): docs/benchmark.md, "The envelope method"."""
@@ -90,6 +92,7 @@ def test_envelope_and_dp_agree_on_a_short_cycle(solved):
     assert abs(gap) <= 0.005  # below the DP is possible: the DP interpolates its grids
 
 
+@pytest.mark.slow
 def test_integer_fuel_is_the_engine_model_at_the_solutions_gear_and_torque(truck, solved):
     """Per interval, the integer NLP's fuel is the engine map at the gear it reports and the engine's share of the
     demand (T_req - T_pm, braked below zero; in a locked gear at least the torque that keeps the engine's own torque
@@ -107,6 +110,7 @@ def test_integer_fuel_is_the_engine_model_at_the_solutions_gear_and_torque(truck
     np.testing.assert_allclose(nlp.fuel_g[k], rate * c.dt[k], rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_thermal_envelope_and_thermal_dp_agree_on_a_short_cycle(truck, launch_cycle, thermal_dp_on_launches):
     """The issue's thermal tolerance is 1 %."""
     nlp = solve_benchmark(truck, launch_cycle, "thermal", 0.3, 0.3, ENVELOPE)
@@ -122,6 +126,7 @@ def test_envelope_reports_an_unreachable_final_soc_with_ipopt_status(truck):
                         BenchmarkOptions(method="envelope", terminal="window", window=0.01))
 
 
+@pytest.mark.slow
 def test_cli_envelope_writes_relaxed_and_integer_results(solve_cli, tmp_path):
     (tmp_path / "c.csv").write_text("time_s,speed_mps\n" + "".join(f"{t},{v}\n" for t, v in enumerate(
         [0, 0.8, 1.6, 2.4, 3.2, 4.0, 4.0, 3.0, 2.0, 1.0, 0.0])))
@@ -134,6 +139,7 @@ def test_cli_envelope_writes_relaxed_and_integer_results(solve_cli, tmp_path):
     assert s["relaxed_cost_g"] <= s["integer_cost_g"] + 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("violation, taken", [(0.0, True), (1e-3, False)])
 def test_a_search_move_at_its_iteration_limit_counts_only_when_feasible(truck, launch_cycle, violation, taken):
     """Every search re-solve is reported as stopped at its iteration limit with the given constraint violation:
@@ -205,6 +211,7 @@ def test_segment_choice_holds_every_segments_budget_where_one_multiplier_does_no
     assert j_one.tolist() == j_all.tolist() and worst_one == abs(miss_all)
 
 
+@pytest.mark.slow
 def test_braking_rounding_falls_back_to_the_cycle_rounding_when_its_integer_solve_fails(truck, launch_cycle):
     """The first integer solve (the braking rounding's) is reported failed: the cycle rounding is solved instead,
     noted, and the result is that of envelope_rounding: cycle."""

@@ -27,6 +27,7 @@ def engine_only(trucks):
     return out
 
 
+@pytest.mark.slow
 def test_acceleration_nlp_not_slower_than_full_throttle_and_within_3_percent(engine_only):
     for sim, nlp in engine_only.values():
         assert nlp["status"] == "Solve_Succeeded"
@@ -35,11 +36,13 @@ def test_acceleration_nlp_not_slower_than_full_throttle_and_within_3_percent(eng
         assert 0 < nlp["time_25mph_s"] < nlp["time_s"]
 
 
+@pytest.mark.slow
 def test_smaller_engine_is_slower(engine_only):
     assert engine_only[0.94][1]["time_s"] > engine_only[1.0][1]["time_s"]
     assert engine_only[0.94][0]["time_s"] > engine_only[1.0][0]["time_s"]
 
 
+@pytest.mark.slow
 def test_full_accumulator_is_faster(trucks, engine_only):
     tr = trucks[0.94]
     sim1 = P.full_throttle_simulation(tr, V45, 1.0, "adiabatic", 0.4, True)
@@ -49,6 +52,7 @@ def test_full_accumulator_is_faster(trucks, engine_only):
     assert nlp1["time_s"] < engine_only[0.94][1]["time_s"]
 
 
+@pytest.mark.slow
 def test_transcription_refinement_converges(trucks):
     tr = trucks[1.0]
     sim = P.full_throttle_simulation(tr, V45, 0.0, "adiabatic", 0.4, False)
@@ -79,6 +83,7 @@ def test_steeper_grade_is_slower(trucks):
     assert v2 > v3 > v6
 
 
+@pytest.mark.slow
 def test_infeasible_acceleration_reported_with_ipopt_status(tmp_path, capsys):
     prob = tmp_path / "a.yaml"
     prob.write_text("name: a\ntask: acceleration\npowertrain: conventional\nsolver:\n  max_time_s: 5\n"
