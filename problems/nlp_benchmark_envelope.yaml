@@ -1,9 +1,9 @@
 # The benchmark problem of problems/nlp_benchmark.yaml (the problem of problems/dp_benchmark.yaml with task benchmark)
-# solved by the envelope method (docs/benchmark.md, "The envelope method"): the relaxation on the engine-path fuel
+# solved by the envelope method (docs/envelope.md): the relaxation on the engine-path fuel
 # envelope, rounding at its prices with the stored-energy budget held per braking-to-braking segment, and one
 # integer solve with 5 controls per interval. Under half a minute on the full 2140 s cycle (measured run times in
 # docs/benchmarks.md); clutch_search_passes > 0 adds the costate-priced clutch search after it (minutes, a few
-# grams less: docs/benchmark.md).
+# grams less: docs/envelope.md).
 name: nlp_benchmark_envelope
 task: benchmark
 powertrain: hybrid

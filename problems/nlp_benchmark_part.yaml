@@ -22,6 +22,6 @@ solver:
   terminal: penalty
   alpha_kg: 50
   # after the clutch search, 16 passes of the window search (30-interval windows re-chosen at the costate
-  # prices with the window's own SOC use held; docs/benchmark.md)
+  # prices with the window's own SOC use held; docs/collocation.md)
   window_search_passes: 16
   window_search_length: 30
