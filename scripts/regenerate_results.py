@@ -1,6 +1,6 @@
 """Rebuild every folder kept in ``results/`` from the problem files in ``problems/``.
 
-    python scripts/regenerate_results.py                      # everything, about 10 minutes on 2 cores
+    python scripts/regenerate_results.py                      # everything: 27 min on 2 shared cores
     python scripts/regenerate_results.py --only dp_benchmark compare_dp_rules_conventional
     python scripts/regenerate_results.py --list               # the items and their commands
 
