@@ -39,8 +39,10 @@ def _csv(path: Path, t, v) -> Path:
 
 
 # ---------------------------------------------------------------------------------------------- YAML limits
-LAUGHS = "a: &a [lol,lol,lol,lol,lol,lol,lol,lol,lol]\n" + "".join(
-    f"{c}: &{c} [{','.join([f'*{p}'] * 9)}]\n" for p, c in zip("abcdefgh", "bcdefghi", strict=True))
+# the anchors under a free-form mapping and the last one used as the name: reading the name expands them all
+LAUGHS = "solver:\n  a: &a [lol,lol,lol,lol,lol,lol,lol,lol,lol]\n" + "".join(
+    f"  {c}: &{c} [{','.join([f'*{p}'] * 9)}]\n" for p, c in zip("abcdefgh", "bcdefghi", strict=True)) + (
+    "name: *i\ntask: simulate\n")
 
 
 def test_billion_laughs_is_refused_quickly(tmp_path, capsys):

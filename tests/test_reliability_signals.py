@@ -54,7 +54,8 @@ def _check_stopped(proc: subprocess.Popen, code: int, out: Path, before: bytes) 
     assert proc.returncode == code, err[-2000:]
     assert "Traceback" not in err
     name = "SIGINT" if code == 130 else "SIGTERM"
-    assert err.strip().splitlines()[-1].startswith(f"interrupted by {name}: stopped, nothing written")
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"interrupted by {name}: stopped, nothing written"), err[-2000:]
     assert (out / "summary.json").read_bytes() == before
     assert sorted(p.name for p in out.parent.iterdir() if p.name.startswith(".")) == []  # no temp, no lock
     assert "results written" not in rest

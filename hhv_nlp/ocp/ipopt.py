@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
+import tempfile
 
 import casadi as ca
 
@@ -73,7 +75,8 @@ def solve_opti(opti: ca.Opti, what: str, quiet: bool = True, max_iter: int = 300
     """Solve an Opti problem with IPOPT; returns (solution, stats). Raises SolverFailure unless it succeeded."""
     opti.solver("ipopt", ipopt_options(quiet, max_iter, tol, extra))
     try:
-        sol = opti.solve()
+        with _stderr_held():
+            sol = opti.solve()
     except RuntimeError:
         interrupts.check()  # CasADi reports a Ctrl-C inside IPOPT as a failed solve
         stats = opti.stats()
@@ -86,11 +89,41 @@ def solve_opti(opti: ca.Opti, what: str, quiet: bool = True, max_iter: int = 300
 
 
 @contextlib.contextmanager
+def _stderr_held():
+    """Hold what C++ code writes to the process's stderr during a solve and pass it on afterwards, less
+    CasADi's warning that it caught a Ctrl-C: the run reports the interrupt in its one line
+    (:mod:`hhv_nlp.interrupts`), so that warning would only be a second one. No-op where stderr is no file."""
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), fd)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, fd)
+            os.close(saved)
+            held.seek(0)
+            lines = held.read().decode(errors="replace").splitlines(keepends=True)
+            if interrupts.received() is not None:
+                lines = [ln for ln in lines if not ("CasADi" in ln and "WARNING" in ln)]
+            if lines:
+                sys.stderr.write("".join(lines))
+                sys.stderr.flush()
+
+
+@contextlib.contextmanager
 def output(quiet: bool):
     """Context in which IPOPT prints its iteration lines, or (``quiet``) prints nothing: CasADi routes IPOPT's
     output through Python's ``sys.stdout``, so one printing IPOPT instance serves quiet solves too."""
-    if not quiet:
-        yield
-        return
-    with open(os.devnull, "w") as sink, contextlib.redirect_stdout(sink):
-        yield
+    with _stderr_held():
+        if not quiet:
+            yield
+            return
+        with open(os.devnull, "w") as sink, contextlib.redirect_stdout(sink):
+            yield
