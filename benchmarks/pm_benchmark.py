@@ -34,16 +34,10 @@ from hhv_nlp.cycles import load_cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.engine import MAP_FITS
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.benchmark import (
-    ROUNDING_BUDGETS,
-    SEARCH_MOVES,
-    SOLVE_METHODS,
-    BenchmarkNLP,
-    BenchmarkOptions,
-    read_warm_start,
-    solve_benchmark,
-)
+from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions
 from hhv_nlp.ocp.ipopt import SolverFailure
+from hhv_nlp.ocp.pm_options import ROUNDING_BUDGETS, SEARCH_MOVES, SOLVE_METHODS, read_warm_start
+from hhv_nlp.ocp.power_management import solve_benchmark
 from hhv_nlp.problem import load_problem
 
 # the public cycles the loaded truck can follow at the benchmark design (UDDS, HWFET, UDDS HDV, WVU interstate and

@@ -14,7 +14,6 @@ import argparse
 import json
 import os
 import sys
-import time
 from pathlib import Path
 
 from hhv_nlp import __version__, interrupts
@@ -44,81 +43,11 @@ def _relative(path: Path) -> str:
         return str(path)
 
 
-def _check_trace(summary: dict, problem) -> None:
-    """A simulation that could not follow its cycle reports no fuel economy, unless the file asks for it."""
-    from hhv_nlp.ocp.ipopt import SolverFailure
-
-    missed = summary.get("trace_miss_intervals", 0)
-    if missed and not problem.solver.get("allow_trace_miss", False):
-        raise SolverFailure(f"simulation of {problem.name} over cycle '{problem.cycle.name}': the trace is missed in "
-                            f"{missed} of {problem.cycle.n_intervals} intervals (engine torque short by up to "
-                            f"{summary.get('max_torque_deficit_nm', 0.0):.0f} N m)", "trace_not_followed",
-                            solver="simulation")
-
-
 def run_problem(problem, quiet: bool = False):
-    """Dispatch a validated problem to its solver. Returns (Results, figure writer)."""
-    from hhv_nlp.models.powertrain import build_truck
-    from hhv_nlp.plots import conventional_figures, hybrid_figures
-    from hhv_nlp.simulate import simulate_conventional, simulate_hybrid
+    """Solve a validated problem by its task (:mod:`hhv_nlp.tasks`). Returns (Results, figure writer)."""
+    from hhv_nlp.tasks import TASKS
 
-    truck = build_truck(problem.vehicle, problem.design)
-    if problem.task == "simulate" and problem.powertrain == "conventional":
-        res = simulate_conventional(truck, problem.cycle, problem.name, quiet=quiet)
-        _check_trace(res.summary, problem)
-        return res, (lambda r, folder: conventional_figures(r, folder, truck.engine, truck.engine_scale))
-    if problem.task == "simulate":
-        res = simulate_hybrid(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial,
-                              problem.controller, problem.name, quiet=quiet)
-        _check_trace(res.summary, problem)
-        return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
-    if problem.task == "dp":
-        from dataclasses import replace
-
-        from hhv_nlp.dp import DPOptions, dp_results, solve_dp, stage_tables
-
-        o = problem.solver
-        soc_f = problem.soc_final if problem.soc_final is not None else problem.soc_initial
-        opts = DPOptions(o["soc_points"], o["stroke_points"], o["torque_points"], o["terminal"], o["alpha_kg"],
-                         o["window"], temperature_points=o["temperature_points"])
-        sweep = None
-        # the per-stage engine tables do not depend on the state grid: computed once for the sweep and the run
-        t_tables = time.perf_counter()
-        stages = stage_tables(truck, problem.cycle, opts)
-        t_tables = time.perf_counter() - t_tables
-        if o["sweep_soc_points"]:
-            sweep = []
-            for n in o["sweep_soc_points"]:
-                s_ = solve_dp(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f,
-                              replace(opts, soc_points=int(n)), quiet=True, stages=stages)
-                row = {"soc_points": int(n), "fuel_g": float(s_.fuel_g.sum()), "total_cost_g": s_.total_cost,
-                       "soc_final": float(s_.soc[-1]), "seconds": s_.seconds}
-                sweep.append(row)
-                if not quiet:
-                    print(f"  dp sweep: {n} SOC points: fuel {row['fuel_g']:.2f} g, SOC_N {row['soc_final']:.4f}, "
-                          f"{row['seconds']:.1f} s")
-        sol = solve_dp(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f, opts, quiet,
-                       stages=stages)
-        res = dp_results(truck, problem.cycle, sol, problem.accumulator_fidelity, problem.name, opts, soc_f, sweep,
-                         build_seconds=t_tables)
-        return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
-    if problem.task == "benchmark":
-        from hhv_nlp.ocp.benchmark import BenchmarkOptions, benchmark_results, solve_benchmark
-
-        o = problem.solver
-        soc_f = problem.soc_final if problem.soc_final is not None else problem.soc_initial
-        opts = BenchmarkOptions(**o)
-        sol = solve_benchmark(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f, opts,
-                              quiet)
-        res = benchmark_results(truck, problem.cycle, sol, problem.accumulator_fidelity, problem.name, opts, soc_f)
-        return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
-    if problem.task in ("acceleration", "gradeability"):
-        from hhv_nlp.ocp.performance import run_performance_task
-
-        return run_performance_task(problem, truck, quiet=quiet)
-    from hhv_nlp.schema import ProblemError
-
-    raise ProblemError(f"{problem.source}: key 'task': task '{problem.task}' is not available")
+    return TASKS[problem.task].run(problem, quiet)
 
 
 def _paragraph(summary: dict) -> str:

@@ -38,8 +38,8 @@ from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import gas
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import required_input, transmit
+from hhv_nlp.models.engine_path import best_gear
 from hhv_nlp.models.powertrain import Truck
-from hhv_nlp.simulate import best_gear
 
 
 @dataclass(frozen=True)

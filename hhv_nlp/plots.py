@@ -143,7 +143,7 @@ def figure_acceleration(ts, path: Path, target_mph: float) -> None:
 
 def figure_traction(truck, grades_percent, rows, path: Path) -> None:
     """Engine-only tractive force per gear against road load on each grade (gradeability)."""
-    from hhv_nlp.ocp.performance import excess_force, locked_gear_speed_range, resistance_force
+    from hhv_nlp.models.traction import excess_force, locked_gear_speed_range, resistance_force
 
     fig, ax = plt.subplots(figsize=(8, 5))
     dl = truck.driveline

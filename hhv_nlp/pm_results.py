@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from hhv_nlp.cycle_summary import base_summary, design_dict, timeseries_frame
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.models import gas
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import required_input, transmit
+from hhv_nlp.models.engine_path import engine_points_all_gears
 from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.results import Results
-from hhv_nlp.simulate import _design_dict, base_summary, engine_points_all_gears, timeseries_frame
 
 
 def power_management_results(truck: Truck, cycle: Cycle, task: str, problem_name: str, fidelity: str,
@@ -51,7 +52,7 @@ def power_management_results(truck: Truck, cycle: Cycle, task: str, problem_name
     pm_power = T_sh * w_pm
     e_engine = float(np.sum(w_e * T_e * cycle.dt))
     summary.update({
-        "design": _design_dict(truck), "accumulator_fidelity": fidelity,
+        "design": design_dict(truck), "accumulator_fidelity": fidelity,
         "soc_initial": float(soc[0]), "soc_final": float(soc[-1]), "soc_final_target": soc_final_target,
         "soc_min": float(soc.min()), "soc_max": float(soc.max()),
         "max_accumulator_pressure_bar": float(np.max(p_acc)) / 1e5,

@@ -16,27 +16,12 @@ from typing import Any
 from hhv_nlp.cycles import BUILTIN_CYCLES, Cycle, CycleError, load_cycle
 from hhv_nlp.data import data_path
 from hhv_nlp.models.accumulator import FIDELITIES
+from hhv_nlp.models.design import DESIGN_BOUNDS
 from hhv_nlp.models.engine import MAP_FITS
-from hhv_nlp.ocp.benchmark import (
-    RELAXED_RETRIES,
-    ROUNDING_BUDGETS,
-    SEARCH_MOVES,
-    SOLVE_METHODS,
-    read_warm_start,
-)
-from hhv_nlp.ocp.envelope import ENVELOPE_ONLY, ENVELOPE_UNUSED
 from hhv_nlp.schema import REQUIRED, Field, ProblemError, short, validate
+from hhv_nlp.tasks import TASKS
 from hhv_nlp.yaml_input import read_yaml
 
-# Table 1 of the paper: design variables and their bounds.
-DESIGN_BOUNDS: dict[str, tuple[float, float, str]] = {
-    "engine_scale": (0.9, 1.1, "-"),
-    "pm_displacement_l": (0.125, 0.5, "L/rev"),
-    "pm_gear_ratio": (1.5, 3.0, "-"),
-    "acc_fluid_volume_l": (10.0, 112.5, "L"),
-    "acc_gas_volume_min_l": (62.0, 112.5, "L"),
-    "acc_gas_mass_kg": (10.5, 31.5, "kg"),
-}
 DESIGN_SPEC = {k: Field("number", None, lo, hi, unit=u) for k, (lo, hi, u) in DESIGN_BOUNDS.items()}
 
 N = Field("number")
@@ -108,13 +93,12 @@ VEHICLE_SPEC: dict[str, Any] = {
 }
 
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}")
-TASKS = ("simulate", "acceleration", "gradeability", "dp", "benchmark")
 CONTROLLERS = ("stock", "baseline_rules")
 
 PROBLEM_SPEC: dict[str, Any] = {
     "name": Field("str"),
     "description": Field("str", ""),
-    "task": Field("str", choices=TASKS),
+    "task": Field("str", choices=tuple(TASKS)),
     "vehicle": Field("path", "fmtv"),
     "vehicle_overrides": Field("mapping", {}),
     "powertrain": Field("str", "conventional", choices=("conventional", "hybrid")),
@@ -291,13 +275,7 @@ def load_problem(path: str | Path) -> Problem:
     if p["powertrain"] == "hybrid" and p["task"] == "simulate" and controller == "stock":
         raise ProblemError(f"{src}: key 'controller': a hybrid simulation needs a power-management controller "
                            "(baseline_rules)")
-    solver = _solver_options(p, design, src)
-    if p["task"] == "benchmark" and solver["warm_start"] not in ("none", "rules"):
-        solver["warm_start"] = _results_folder(solver["warm_start"], "warm_start", "none, rules or ", base, cycle,
-                                               p["model"]["accumulator"], src)
-    if p["task"] == "benchmark" and solver["search_from"] != "none":
-        solver["search_from"] = _results_folder(solver["search_from"], "search_from", "none or ", base, cycle,
-                                                p["model"]["accumulator"], src)
+    solver = TASKS[p["task"]].options(p, design, src, base, cycle)
     return Problem(name=p["name"], task=p["task"], source=path, vehicle_name=vpath, vehicle=vehicle,
                    powertrain=p["powertrain"], design=design, cycle_spec=p["cycle"], cycle=cycle,
                    accumulator_fidelity=p["model"]["accumulator"], controller=controller, solver=solver,
@@ -307,36 +285,6 @@ def load_problem(path: str | Path) -> Problem:
                    cycle_path=None if p["cycle"] in BUILTIN_CYCLES else (base / p["cycle"]).resolve())
 
 
-def _results_folder(spec: str, key: str, other: str, base: Path, cycle: Cycle, fidelity: str, src: str) -> str:
-    """``solver.<key>`` naming a results folder (relative to the problem file): checked now, so that a bad
-    folder stops the run before anything is solved or written; ``other``: the key's other values, for the
-    message."""
-    folder = Path(spec)
-    folder = folder if folder.is_absolute() else base / folder
-    try:
-        read_warm_start(folder, cycle.n_intervals, fidelity == "thermal")
-    except ValueError as exc:
-        raise ProblemError(f"{src}: key 'solver.{key}': expected {other}a results folder of a hybrid run on this "
-                           f"cycle; {exc}") from None
-    return str(folder)
-
-
-ACCELERATION_SPEC = {
-    "target_speed_mph": Field("number", 45.0, lo=1.0, hi=80.0),
-    "limit_s": Field("number", 24.0, lo=0.1),
-    "shift_time_s": Field("number", 0.4, lo=0.0, hi=3.0),
-    "intervals_per_phase": Field("int", 30, lo=4, hi=400),
-    "transcription": Field("str", "trapezoidal", choices=("trapezoidal",)),
-    "max_time_s": Field("number", None, lo=0.1),
-    "max_iter": Field("int", 3000, lo=1),
-    "pm_min_stroke": Field("number", 0.3, lo=0.0, hi=1.0),
-    "cases": Field("mapping", None),
-}
-CASE_SPEC = {
-    "label": Field("str"),
-    "engine_scale": DESIGN_SPEC["engine_scale"],
-    "soc_initial": Field("number", 0.0, lo=0.0, hi=1.0),
-}
 DP_SPEC = {
     "soc_points": Field("int", 201, lo=3, hi=5001),
     "stroke_points": Field("int", 41, lo=3, hi=1001),
@@ -347,99 +295,10 @@ DP_SPEC = {
     "sweep_soc_points": Field("numbers", None, lo=3, hi=5001),
     "temperature_points": Field("int", 21, lo=3, hi=401),
 }
-BENCHMARK_SPEC = {
-    "method": Field("str", "collocation", choices=SOLVE_METHODS),  # envelope: hhv_nlp/ocp/envelope.py
-    "envelope_torque_points": Field("int", 161, lo=3, hi=5001),
-    "envelope_rounding": Field("str", "braking", choices=ROUNDING_BUDGETS),
-    "transcription": Field("str", "trapezoidal", choices=("trapezoidal", "hermite_simpson")),
-    "terminal": Field("str", "penalty", choices=("penalty", "window")),
-    "alpha_kg": Field("number", 50.0, lo=0.0),
-    "window": Field("number", 0.01, lo=0.0, hi=1.0),
-    "max_iter": Field("int", 3000, lo=1),
-    "tol": Field("number", 1e-6, lo=1e-12, hi=1.0),
-    "rounding_passes": Field("int", 4, lo=1, hi=50),
-    "rounding_gear_solve": Field("bool", True),  # false: gears at the continuation's PM torque (one solve less)
-    # the continuation goes from a smooth clutch to a sharp one
-    "clutch_smoothing": Field("numbers", [0.3, 0.1, 0.03, 0.01], lo=1e-6, hi=10.0, decreasing=True),
-    "continuation_max_iter": Field("int", 1500, lo=1),
-    "clutch_search_passes": Field("int", 16, lo=0, hi=200),
-    "clutch_search_max_iter": Field("int", None, lo=1),  # null: max_iter
-    "clutch_search_moves": Field("str", "trust", choices=SEARCH_MOVES),
-    "clutch_search_trust": Field("number", 0.05, lo=1e-6, hi=1.0),
-    "clutch_search_fraction": Field("number", 0.25, lo=1e-6, hi=1.0),
-    "window_search_passes": Field("int", 0, lo=0, hi=500),
-    "window_search_length": Field("int", 30, lo=2),
-    "window_search_margin": Field("int", None, lo=0),  # null: a window re-solve frees the whole cycle
-    "window_search_polish": Field("int", 0, lo=0, hi=100),  # whole-cycle re-solves when the local windows run out
-    "acceptable_tol": Field("number", None, lo=1e-12, hi=1e3),
-    "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
-    "relaxed_only": Field("bool", False),
-    "warm_start": Field("str", "none"),  # none | rules | a results folder (checked in load_problem)
-    "relaxed_retry": Field("str", "rules", choices=RELAXED_RETRIES),
-    "search_from": Field("str", "none"),  # none | a results folder whose gears and clutch start the search
-}
 SIMULATE_SPEC = {
     # a run that misses the trace is a failure (exit 1) unless this is true: then its figures are reported
     "allow_trace_miss": Field("bool", False),
 }
-GRADEABILITY_SPEC = {
-    "grades_percent": Field("numbers", [2.0, 3.0], lo=0.0, hi=40.0, min_length=1),
-    "min_speeds_mph": Field("numbers", [55.0, 45.0], lo=0.0, hi=100.0, min_length=1),
-}
-
-
-def _solver_options(p: dict, design: dict, src: str) -> dict:
-    """Validate the task-specific ``solver`` mapping (filling defaults)."""
-    raw = dict(p["solver"])
-    if p["task"] == "acceleration":
-        cases = raw.pop("cases", None)
-        o = validate(raw, {k: f for k, f in ACCELERATION_SPEC.items() if k != "cases"}, src, "solver.")
-        if cases is None:
-            cases = [{"label": "conventional s=1.00, SOC 0", "engine_scale": 1.0, "soc_initial": 0.0},
-                     {"label": f"s={design['engine_scale']:.2f}, SOC 0", "engine_scale": design["engine_scale"],
-                      "soc_initial": 0.0}]
-            if p["powertrain"] == "hybrid":
-                cases.append({"label": f"s={design['engine_scale']:.2f}, SOC 1",
-                              "engine_scale": design["engine_scale"], "soc_initial": 1.0})
-        if not isinstance(cases, list) or not cases:
-            raise ProblemError(f"{src}: key 'solver.cases': expected a non-empty list of cases")
-        o["cases"] = [validate(c, CASE_SPEC, src, f"solver.cases[{i}].") for i, c in enumerate(cases)]
-        for i, c in enumerate(o["cases"]):
-            if c["soc_initial"] > 0 and p["powertrain"] != "hybrid":
-                raise ProblemError(f"{src}: key 'solver.cases[{i}].soc_initial': a conventional truck has no "
-                                   "accumulator (use 0)")
-        return o
-    if p["task"] == "gradeability":
-        o = validate(raw, GRADEABILITY_SPEC, src, "solver.")
-        if len(o["grades_percent"]) != len(o["min_speeds_mph"]):
-            raise ProblemError(f"{src}: key 'solver.min_speeds_mph': expected one limit per grade "
-                               f"({len(o['grades_percent'])}), got {len(o['min_speeds_mph'])}")
-        return o
-    if p["task"] == "benchmark":
-        o = validate(raw, BENCHMARK_SPEC, src, "solver.")
-        o["clutch_smoothing"] = tuple(o["clutch_smoothing"])
-        # a key the chosen method has no use for may only be left at its default
-        if o["method"] == "envelope":
-            for key in ENVELOPE_UNUSED:
-                if o[key] != BENCHMARK_SPEC[key].default:
-                    raise ProblemError(f"{src}: key 'solver.{key}': not used by solver.method envelope (expected "
-                                       f"{BENCHMARK_SPEC[key].default!r} or the key left out; docs/benchmark.md)")
-        else:
-            for key in ENVELOPE_ONLY:
-                if o[key] != BENCHMARK_SPEC[key].default:
-                    raise ProblemError(f"{src}: key 'solver.{key}': used only by solver.method envelope (this file "
-                                       f"solves by {o['method']}; docs/benchmark.md)")
-        if p["powertrain"] != "hybrid":
-            raise ProblemError(f"{src}: key 'powertrain': task benchmark optimises the hybrid's power split (hybrid)")
-        return o
-    if p["task"] == "dp":
-        o = validate(raw, DP_SPEC, src, "solver.")
-        if p["powertrain"] != "hybrid":
-            raise ProblemError(f"{src}: key 'powertrain': task dp optimises the hybrid's power split (hybrid)")
-        return o
-    if p["task"] == "simulate":
-        return validate(raw, SIMULATE_SPEC, src, "solver.")
-    return validate(raw, {}, src, "solver.")
 
 
 def _check_pressure_limit(vehicle: dict, design: dict, src: str) -> None:

@@ -12,48 +12,13 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from hhv_nlp.control.shift import select_gears
+from hhv_nlp.cycle_summary import base_summary, design_dict, timeseries_frame
 from hhv_nlp.cycles import Cycle
+from hhv_nlp.models.engine_path import engine_points_all_gears, gear_feasibility
 from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.results import Results
-
-
-def engine_points_all_gears(truck: Truck, v_mean: np.ndarray, accel: np.ndarray, T_prop: np.ndarray):
-    """Engine speed, torque, full-load torque and turbine speed for every gear (G, N) at interval mean speeds
-    ``v_mean`` and accelerations ``accel`` (N,), for propshaft torque ``T_prop`` (N,) delivered by the engine path
-    (negative demands are met by brakes: the engine delivers 0)."""
-    dl = truck.driveline
-    G = dl.n_gears
-    gears = np.arange(1, G + 1)[:, None]
-    v = np.broadcast_to(v_mean, (G, len(v_mean)))
-    a = np.broadcast_to(accel, (G, len(v_mean)))
-    w_e, T_e, _ = dl.engine_operating_point(v, a, np.maximum(T_prop, 0.0)[None, :], gears,
-                                            truck.engine.idle_speed_rad_s, truck.accessory_power_w)
-    w_in = dl.propshaft_speed(v) * dl.ratio(gears)
-    T_max = truck.engine.max_torque(w_e, truck.engine_scale)
-    return w_e, T_e, T_max, w_in
-
-
-def gear_feasibility(truck: Truck, w_e, T_e, T_max, w_in):
-    """Per gear and interval: within speed limits (locked gears not below idle, none above high idle) and torque."""
-    dl = truck.driveline
-    gears = np.arange(1, dl.n_gears + 1)[:, None]
-    locked = ~np.isin(gears, dl.converter_gears)
-    speed_ok = (w_e <= truck.engine.high_idle_speed_rad_s) & (~locked | (w_in >= truck.engine.idle_speed_rad_s))
-    return speed_ok & (T_e <= T_max)
-
-
-def best_gear(truck: Truck, v_mean: np.ndarray, accel: np.ndarray, T_prop: np.ndarray):
-    """(fuel rate [g/s], gear 1..n) of the most economical gear that can deliver ``T_prop`` per interval (inf and
-    the first gear where none can); the fuel map is evaluated only where the gear can deliver."""
-    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, v_mean, accel, T_prop)
-    ok = gear_feasibility(truck, w_e, T_e, T_max, w_in)
-    f = np.full(w_e.shape, np.inf)
-    f[ok] = truck.engine.fuel_rate(w_e[ok], T_e[ok], truck.engine_scale)
-    best = np.argmin(f, axis=0)
-    return f[best, np.arange(f.shape[1])], best + 1
 
 
 @dataclass
@@ -124,41 +89,6 @@ def simulate_conventional(truck: Truck, cycle: Cycle, problem_name: str = "", qu
                    "solve_seconds": time.perf_counter() - t0},
     })
     return Results(task="simulate", problem_name=problem_name, summary=summary, timeseries=ts)
-
-
-def base_summary(truck: Truck, cycle: Cycle, fuel_kg: float) -> dict:
-    return {
-        "design": {"engine_scale": truck.engine_scale},
-        "cycle": cycle.name,
-        "duration_s": cycle.duration_s,
-        "fuel_kg": fuel_kg,
-        "fuel_l": truck.fuel_litres(fuel_kg),
-        "distance_km": cycle.distance_m / 1e3,
-        "fuel_economy_mpg": truck.fuel_economy_mpg(fuel_kg, cycle.distance_m),
-        "fuel_l_per_100km": truck.fuel_litres(fuel_kg) / (cycle.distance_m / 1e5),
-    }
-
-
-TIMESERIES_COLUMNS = [
-    "time_s", "speed_mps", "grade_rad", "segment", "gear", "engine_speed_rad_s", "engine_torque_nm",
-    "fuel_rate_g_s", "pm_speed_rad_s", "pm_torque_nm", "pm_displacement_fraction", "pm_gear",
-    "friction_brake_power_w", "accumulator_pressure_pa", "reservoir_pressure_pa", "gas_temperature_k",
-    "gas_specific_volume_m3_kg", "soc",
-]
-
-
-def timeseries_frame(cycle: Cycle, *, gears, w_e, T_e, fuel_rate, brake_power, **hybrid) -> pd.DataFrame:
-    """One row per interval k: time at its start, mean speed and grade, interval controls; states at the start.
-
-    Columns of DESIGN §5; hybrid columns are included only when given (keys as in ``TIMESERIES_COLUMNS``).
-    """
-    cols = {
-        "time_s": cycle.time_s[:-1], "speed_mps": cycle.v_mean, "grade_rad": cycle.grade_mean,
-        "segment": cycle.segment_interval, "gear": gears, "engine_speed_rad_s": w_e, "engine_torque_nm": T_e,
-        "fuel_rate_g_s": fuel_rate, "friction_brake_power_w": brake_power,
-    }
-    cols.update(hybrid)
-    return pd.DataFrame({c: cols[c] for c in TIMESERIES_COLUMNS if c in cols})
 
 
 def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_initial: float = 0.0,
@@ -269,7 +199,7 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
     corr = charge_neutral_correction(summary, E0 - E1, regen, float(np.sum(np.maximum(-pm_power, 0) * dt)) / 1e3)
     p_all = np.append(cols["accumulator_pressure_pa"], delta_p(truck, s)[0])
     summary.update({
-        "design": _design_dict(truck),
+        "design": design_dict(truck),
         "accumulator_fidelity": fidelity,
         "controller": controller,
         "soc_initial": soc_initial,
@@ -352,13 +282,6 @@ def _within_limits(truck: Truck, s, v_full: float, v_empty: float) -> bool:
     from hhv_nlp.models import gas
 
     return v_full <= s.v <= v_empty and float(gas.pressure(s.T, s.v)) <= truck.max_pressure_pa
-
-
-def _design_dict(truck: Truck) -> dict:
-    a = truck.accumulator
-    return {"engine_scale": truck.engine_scale, "pm_gear_ratio": truck.pm_gear_ratio,
-            "pm_displacement_l": truck.pm_displacement_m3 * 1e3, "acc_gas_volume_min_l": a.gas_volume_min_m3 * 1e3,
-            "acc_gas_mass_kg": a.gas_mass_kg, "acc_fluid_volume_l": a.fluid_volume_m3 * 1e3}
 
 
 def charge_neutral_correction(summary: dict, stored_drop_j: float, regen_kj: float, pumping_kj: float) -> dict:

@@ -21,13 +21,12 @@ from hhv_nlp.ocp.benchmark import (
     I_XP,
     BenchmarkNLP,
     BenchmarkOptions,
-    benchmark_results,
-    read_warm_start,
-    solve_benchmark,
     trust_move,
     window_reallocation,
 )
 from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure
+from hhv_nlp.ocp.pm_options import read_warm_start
+from hhv_nlp.ocp.power_management import benchmark_results, solve_benchmark
 from hhv_nlp.ocp.transcription import interval_defect
 
 
@@ -582,7 +581,7 @@ def test_integer_gears_stay_within_the_gears_the_speed_allows(truck, bus_window)
     best gear has no answer (best_gear returns gear 1, not allowed at these speeds); the rounding then keeps the
     solution's own gear. Fixing a gear the speed does not allow is refused: the interval's model does not evaluate
     the engine in it, so it would run without fuel or limits (as it did before 2026-12-15, third stop)."""
-    from hhv_nlp.simulate import best_gear
+    from hhv_nlp.models.engine_path import best_gear
 
     nlp = BenchmarkNLP(truck, bus_window, "adiabatic", 0.5, 0.5)
     N = bus_window.n_intervals

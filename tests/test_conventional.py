@@ -5,7 +5,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hhv_nlp.simulate import TIMESERIES_COLUMNS, simulate_conventional
+from hhv_nlp.cycle_summary import TIMESERIES_COLUMNS
+from hhv_nlp.simulate import simulate_conventional
 
 CONVENTIONAL_COLUMNS = [c for c in TIMESERIES_COLUMNS if not c.startswith(("pm_", "accumulator", "reservoir", "gas_"))
                         and c != "soc"]

@@ -7,7 +7,8 @@ from solution_checks import assert_integer_solution
 
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.dp import DPOptions, solve_dp
-from hhv_nlp.ocp.benchmark import KNM, P_APROP, P_WPROP, BenchmarkOptions, budget_choice, solve_benchmark
+from hhv_nlp.models.engine_path import best_gear, engine_points_all_gears
+from hhv_nlp.ocp.benchmark import KNM, P_APROP, P_WPROP, BenchmarkOptions, budget_choice
 from hhv_nlp.ocp.envelope import (
     I_TG,
     TG_MARGIN,
@@ -19,7 +20,7 @@ from hhv_nlp.ocp.envelope import (
     segment_choice,
 )
 from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure
-from hhv_nlp.simulate import best_gear, engine_points_all_gears
+from hhv_nlp.ocp.power_management import solve_benchmark
 
 ENVELOPE = BenchmarkOptions(method="envelope", clutch_search_passes=16)
 

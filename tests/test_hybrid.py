@@ -6,11 +6,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from hhv_nlp.cycle_summary import TIMESERIES_COLUMNS
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import gas
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.simulate import TIMESERIES_COLUMNS, simulate_conventional, simulate_hybrid
+from hhv_nlp.simulate import simulate_conventional, simulate_hybrid
 
 
 @pytest.fixture(scope="module")

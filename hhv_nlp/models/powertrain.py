@@ -14,6 +14,7 @@ import numpy as np
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.models import vehicle as veh
 from hhv_nlp.models.accumulator import AccumulatorDesign, AccumulatorThermal, Reservoir
+from hhv_nlp.models.design import Design, truck_fields
 from hhv_nlp.models.driveline import Driveline
 from hhv_nlp.models.engine import RPM, Engine, EngineMapData
 from hhv_nlp.models.pump_motor import PumpMotorParams
@@ -114,16 +115,14 @@ def build_truck(vehicle: dict, design: dict) -> Truck:
         m_eq_kg=veh.equivalent_mass(mass, vv["wheel_inertia_kg_m2"], vv["wheel_radius_m"]),
         drag_coefficient=vv["drag_coefficient"], frontal_area_m2=vv["frontal_area_m2"],
         air_density_kg_m3=vv["air_density_kg_m3"], rolling_resistance=dict(vv["rolling_resistance"]),
-        accessory_power_w=vv["accessory_power_w"], engine=engine, engine_scale=design["engine_scale"],
+        accessory_power_w=vv["accessory_power_w"], engine=engine,
         fuel_lhv_j_kg=e["fuel_lhv_j_kg"], fuel_density_kg_l=e["fuel_density_kg_l"], driveline=driveline,
         shift_pedal=tuple(ss["pedal"]), upshift_rad_s=tuple(np.array(ss["upshift_rpm"]) * RPM),
         downshift_rad_s=tuple(np.array(ss["downshift_rpm"]) * RPM), pm=pm,
-        pm_displacement_m3=design["pm_displacement_l"] * 1e-3, pm_gear_ratio=design["pm_gear_ratio"],
-        accumulator=AccumulatorDesign(design["acc_fluid_volume_l"] * 1e-3, design["acc_gas_volume_min_l"] * 1e-3,
-                                      design["acc_gas_mass_kg"]),
         thermal=AccumulatorThermal(ac["foam_mass_kg"], ac["foam_cp_j_kgk"], ac["wall_conductance_w_k"],
                                    ac["ambient_temperature_k"]),
         max_pressure_pa=ac["max_pressure_bar"] * 1e5,
         reservoir=Reservoir(rv["kind"], rv["pressure_bar"] * 1e5, rv["gas_volume_l"] * 1e-3,
                             ac["ambient_temperature_k"]),
+        **truck_fields(Design.from_mapping(design)),
     )

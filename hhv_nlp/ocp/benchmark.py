@@ -94,37 +94,39 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
-import pandas as pd
 
 from hhv_nlp import interrupts
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import gas
 from hhv_nlp.models import pump_motor as pm
+from hhv_nlp.models.design import DESIGN_NAMES, Design, truck_with_design
 from hhv_nlp.models.driveline import transmit
+from hhv_nlp.models.engine_path import best_gear, engine_points_all_gears, gear_feasibility
 from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure, ipopt_options, output
+from hhv_nlp.ocp.pm_options import (
+    RELAXED_RETRIES,
+    SEARCH_MOVES,
+    SOLVE_METHODS,
+    read_warm_start,
+)
 from hhv_nlp.ocp.transcription import METHODS, interval_defect
-from hhv_nlp.simulate import best_gear, engine_points_all_gears, gear_feasibility
 
 KNM = 1e3  # torque scale of the decision variables [N m]
 FEASIBLE_AT_LIMIT = 1e-6  # constraint violation up to which a continuation step's last iterate is used
 I_XP, I_XM, I_E, I_TPM, I_B = range(5)
-SEARCH_MOVES = ("trust", "gain")  # how a clutch-search move picks its flips
-RELAXED_RETRIES = ("rules", "none")  # option relaxed_retry: solve a failed relaxed solve again from the rules, or not
 WINDOW_BUDGET_MISS = 0.01  # a window move whose choice misses the window's SOC use by more [-] is not tried
 # statuses of a relaxed solve that a different start can cure (not Infeasible_Problem_Detected: the problem's own)
 RETRY_STATUSES = ("Restoration_Failed", "Maximum_Iterations_Exceeded", "Error_In_Step_Computation",
                   "Invalid_Number_Detected", "Search_Direction_Becomes_Too_Small")
-SOLVE_METHODS = ("collocation", "envelope")  # option method (envelope: hhv_nlp/ocp/envelope.py)
-ROUNDING_BUDGETS = ("braking", "cycle")  # option envelope_rounding (hhv_nlp/ocp/envelope.py, step 2)
 TRUST_GROWTH = 4.0  # the clutch search's trust radius grows up to this multiple of clutch_search_trust
 LOCAL_PROBLEMS = 8  # window re-solves with a margin: this many sub-cycle NLPs are kept for reuse
-P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE = range(8)
+P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE, P_BOX_HIGH, P_BOX_LOW = range(10)
+NP = 10  # interval data rows before the gears' allowed flags
 
 
 @dataclass(frozen=True)
@@ -304,28 +306,6 @@ def window_reallocation(H: np.ndarray, D: np.ndarray, now: np.ndarray, keep_enga
     return j, saving, m
 
 
-WARM_START_COLUMNS = ("soc", "pm_displacement_fraction", "pm_torque_nm", "gear")
-
-
-def read_warm_start(folder: str | Path, n_intervals: int, thermal: bool) -> pd.DataFrame:
-    """The time series of a results folder to start the NLP from (option ``warm_start``).
-
-    Raises ValueError naming the file and what is wrong when it is missing, lacks a column, or has another number
-    of intervals than the cycle (``n_intervals`` rows)."""
-    path = Path(folder) / "timeseries.csv"
-    if not path.is_file():
-        raise ValueError(f"no results time series {path} (a folder written by hhv-nlp solve is expected)")
-    ts = pd.read_csv(path)
-    need = WARM_START_COLUMNS + (("gas_temperature_k",) if thermal else ())
-    missing = [c for c in need if c not in ts.columns]
-    if missing:
-        raise ValueError(f"{path}: no column {missing[0]!r} (a hybrid result is expected)")
-    if len(ts) != n_intervals:
-        raise ValueError(f"{path}: {len(ts)} intervals, the problem's cycle has {n_intervals} (the same cycle is "
-                         "expected)")
-    return ts
-
-
 class BenchmarkNLP:
     """The transcribed problem for one truck, cycle and fidelity; solve with :meth:`solve`."""
 
@@ -369,7 +349,7 @@ class BenchmarkNLP:
         N = cycle.n_intervals
         T_req = dl.propshaft_torque_demand(truck.wheel_force(cycle))
         w_prop = dl.propshaft_speed(cycle.v_mean)
-        ratio, _, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, w_prop, truck.pm_gear_ratio)
+        ratio, box, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, w_prop, truck.pm_gear_ratio)
         moving = cycle.v_mean > 1e-3
         # gears excluded whatever the engine delivers: infeasible at zero engine-path torque (speed limits; in the
         # governor range the engine's own inertia and accessories alone can exceed the full-load torque)
@@ -385,7 +365,7 @@ class BenchmarkNLP:
         self.Tg_min = np.where(locked & allowed, np.maximum(-T_e, 0.0) * i_eta, 0.0) / KNM
         idle_fuel = eng.fuel_rate(eng.idle_speed_rad_s, truck.accessory_power_w / eng.idle_speed_rad_s,
                                   truck.engine_scale)
-        P = np.zeros((8 + self.G, N))
+        P = np.zeros((NP + self.G, N))
         P[P_DT] = cycle.dt
         P[P_TREQ] = np.where(moving, T_req, 0.0) / KNM
         P[P_WPROP] = w_prop
@@ -394,7 +374,9 @@ class BenchmarkNLP:
         P[P_WPM] = w_pm
         P[P_MOVING] = moving
         P[P_FIDLE] = idle_fuel
-        P[8:] = allowed
+        # the box stage engaged (data of the design the problem is built at; read by the design model only)
+        P[P_BOX_HIGH], P[P_BOX_LOW] = box == 2, box == 1
+        P[NP:] = allowed
         self.P, self.T_req, self.ratio, self.w_pm = P, T_req, P[P_RATIO], w_pm
         self.moving, self.allowed = moving, allowed
         # intervals where the engine alone cannot follow the cycle in any gear: the PM must be engaged
@@ -406,26 +388,29 @@ class BenchmarkNLP:
                                 "engine's speed range)", "cycle_not_followable")
 
     # ------------------------------------------------------------------ model of one interval
-    def _gas_temperature(self, v, theta):
+    def _gas_temperature(self, v, theta, truck: Truck | None = None):
         """Gas temperature [K] at specific volume ``v`` for the fidelity (``theta``: the thermal state T / T_amb);
         symbolic or numeric."""
-        truck = self.truck
+        truck = self.truck if truck is None else truck
         if self.fidelity == "isothermal":
             return truck.thermal.ambient_temperature_k + 0.0 * v
         if self.fidelity == "adiabatic":
             return acc.isentrope_table(truck.accumulator, truck.thermal)(v)
         return theta * truck.thermal.ambient_temperature_k
 
-    def _node(self, s):
-        """(gas specific volume, temperature, pressure difference, gas pressure) at node state ``s``."""
-        v = acc.specific_volume_from_soc(self.truck.accumulator, s[0])
-        T = self._gas_temperature(v, s[1] if self.nx == 2 else None)
-        return v, T, self.truck.pressure_difference(v, T), gas.pressure(T, v)
+    def _node(self, s, truck: Truck | None = None):
+        """(gas specific volume, temperature, pressure difference, gas pressure) at node state ``s``; ``truck``:
+        this problem's, or the same with a symbolic design (:meth:`design_model`)."""
+        truck = self.truck if truck is None else truck
+        v = acc.specific_volume_from_soc(truck.accumulator, s[0])
+        T = self._gas_temperature(v, s[1] if self.nx == 2 else None, truck)
+        return v, T, truck.pressure_difference(v, T), gas.pressure(T, v)
 
-    def _rhs(self, s, xp, xm, e, w_pm):
+    def _rhs(self, s, xp, xm, e, w_pm, truck: Truck | None = None):
         """(d state/dt, pressure difference) with the stroke held."""
-        truck, ad = self.truck, self.truck.accumulator
-        v, T, dp, _ = self._node(s)
+        truck = self.truck if truck is None else truck
+        ad = truck.accumulator
+        v, T, dp, _ = self._node(s, truck)
         q = pm.flow_out(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm, dp, e)
         dsoc = -q / ad.fluid_volume_m3
         if self.fidelity != "thermal":
@@ -433,21 +418,27 @@ class BenchmarkNLP:
         _, dT = acc.rhs(ad, truck.thermal, v, T, q)
         return ca.vertcat(dsoc, dT / truck.thermal.ambient_temperature_k), dp
 
-    def _interval_dynamics(self, s0, s1, xp, xm, e, w_pm, dt):
+    def _interval_dynamics(self, s0, s1, xp, xm, e, w_pm, dt, truck: Truck | None = None):
         """(defect of the transcription, PM shaft torque at the interval's mean pressure difference) for the stroke
         parts and clutch held between node states ``s0`` and ``s1``; symbolic."""
-        truck = self.truck
-        defect, dp_mean = interval_defect(lambda s: self._rhs(s, xp, xm, e, w_pm), s0, s1, dt,
+        truck = self.truck if truck is None else truck
+        defect, dp_mean = interval_defect(lambda s: self._rhs(s, xp, xm, e, w_pm, truck), s0, s1, dt,
                                           self.options.transcription)
         return defect, pm.shaft_torque(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm, dp_mean, e)
 
-    def _interval_function(self, gears: tuple[int, ...]) -> ca.Function:
+    def _interval_function(self, gears: tuple[int, ...], design: bool = False) -> ca.Function:
         """The interval model with the engine evaluated in ``gears`` only (the gears the speed allows in the
-        intervals it is used for; the others' weights are fixed at zero and their rows are zero)."""
-        truck, dl, eng = self.truck, self.truck.driveline, self.truck.engine
+        intervals it is used for; the others' weights are fixed at zero and their rows are zero).
+
+        ``design``: the six design variables are a further input (:data:`~hhv_nlp.models.design.DESIGN_NAMES`
+        order) instead of this problem's numbers; the box ratio, the PM speed and the idle fuel then follow them,
+        with the box stage of each interval that of the problem's own design."""
         G, nx = self.G, self.nx
+        d = ca.SX.sym("design", len(DESIGN_NAMES)) if design else None
+        truck = self.truck if d is None else truck_with_design(self.truck, Design.from_vector(d))
+        dl, eng = truck.driveline, truck.engine
         s0, s1 = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx)
-        z, p = ca.SX.sym("z", self.nz), ca.SX.sym("p", 8 + G)
+        z, p = ca.SX.sym("z", self.nz), ca.SX.sym("p", NP + G)
         xp, xm, e_var, Tpm, b = z[I_XP], z[I_XM], z[I_E], z[I_TPM], z[I_B]
         # clutch continuation: with smooth = 1 the losses are weighted by |x| / (|x| + eps) instead of the clutch
         # variable, a fixed cost rounded over eps that becomes the on/off clutch as eps -> 0
@@ -455,8 +446,13 @@ class BenchmarkNLP:
         ax = xp + xm
         e = smooth * ax / (ax + eps) + (1 - smooth) * e_var
         w, Tg = z[5:5 + G], z[5 + G:]
-        dt, w_pm, ratio, moving = p[P_DT], p[P_WPM], p[P_RATIO], p[P_MOVING]
-        defect, T_sh = self._interval_dynamics(s0, s1, xp, xm, e, w_pm, dt)
+        dt, w_pm, ratio, moving, fuel_idle = p[P_DT], p[P_WPM], p[P_RATIO], p[P_MOVING], p[P_FIDLE]
+        if d is not None:
+            box = p[P_BOX_HIGH] * truck.pm_gear_ratio + p[P_BOX_LOW]
+            w_pm, ratio = box * p[P_WPROP], moving * box
+            fuel_idle = eng.fuel_rate(eng.idle_speed_rad_s, truck.accessory_power_w / eng.idle_speed_rad_s,
+                                      truck.engine_scale)
+        defect, T_sh = self._interval_dynamics(s0, s1, xp, xm, e, w_pm, dt, truck)
         eta = truck.pm.box_efficiency
         fuel_rate, limits = 0.0, []
         for g in range(1, G + 1):
@@ -469,16 +465,20 @@ class BenchmarkNLP:
             limits.append((T_e - eng.max_torque(w_e, truck.engine_scale)) / KNM)
             if g in dl.converter_gears:
                 limits.append((w_e - eng.high_idle_speed_rad_s) / 100.0)
-        fuel = moving * dt * fuel_rate + (1 - moving) * dt * p[P_FIDLE]
+        fuel = moving * dt * fuel_rate + (1 - moving) * dt * fuel_idle
         eq = ca.vertcat(defect, moving * (ca.dot(w, Tg) + Tpm - b - p[P_TREQ]), ca.sum1(w) - moving)
-        _, _, _, p_gas1 = self._node(s1)
+        _, _, _, p_gas1 = self._node(s1, truck)
         ineq = ca.vertcat(Tpm - ratio * eta * T_sh / KNM, Tpm - ratio * T_sh / eta / KNM, xp + xm - e_var,
                           (p_gas1 - truck.max_pressure_pa) / 1e7, *limits)
         self.n_eq, self.n_ineq = eq.shape[0], ineq.shape[0]
-        return ca.Function("interval", [s0, s1, z, p, eps, smooth], [fuel, eq, ineq],
-                           ["s0", "s1", "z", "p", "eps", "smooth"], ["fuel", "eq", "ineq"])
+        inputs, names = [s0, s1, z, p, eps, smooth], ["s0", "s1", "z", "p", "eps", "smooth"]
+        if d is not None:
+            inputs, names = inputs + [d], names + ["design"]
+        return ca.Function("interval", inputs, [fuel, eq, ineq], names, ["fuel", "eq", "ineq"])
 
-    def _build(self) -> None:
+    def _assemble(self, design=None):
+        """(X, eps, smooth, fuel per interval, J, g) of the whole problem; ``design``: an SX vector of the six
+        design variables to pose it with (:meth:`design_model`), else this problem's numbers."""
         N, nx, nz = self.cycle.n_intervals, self.nx, self.nz
         # One SX graph with the interval data folded in as constants: stopped intervals and the declutched box
         # drop out of the derivatives, and IPOPT's callbacks run as flat SX code (about 10x faster than a mapped
@@ -492,9 +492,9 @@ class BenchmarkNLP:
             patterns.setdefault(tuple(int(g) for g in np.nonzero(self.allowed[:, k])[0] + 1), []).append(k)
         parts, order = [], []
         for gears, idx in patterns.items():
-            F = self._interval_function(gears)
-            parts.append(F.map(len(idx))(S[:, idx], S[:, [k + 1 for k in idx]], Z[:, idx], ca.DM(self.P[:, idx]),
-                                         eps, smooth))
+            F = self._interval_function(gears, design is not None)
+            args = [S[:, idx], S[:, [k + 1 for k in idx]], Z[:, idx], ca.DM(self.P[:, idx]), eps, smooth]
+            parts.append(F.map(len(idx))(*args, *([] if design is None else [design])))
             order.extend(idx)
         back = np.argsort(order).tolist()  # columns back into interval order
         fuel, eq, ineq = (ca.horzcat(*[part[i] for part in parts])[:, back] for i in range(3))
@@ -502,7 +502,11 @@ class BenchmarkNLP:
         if self.options.terminal == "penalty" and self.final_state is None:
             J = J + KNM * self.options.alpha_kg * (S[0, N] - self.soc_final) ** 2
         g = ca.vertcat(ca.vec(eq), ca.vec(ineq))
-        self._X = ca.vertcat(ca.vec(S), ca.vec(Z))
+        return ca.vertcat(ca.vec(S), ca.vec(Z)), eps, smooth, fuel, J, g
+
+    def _build(self) -> None:
+        N = self.cycle.n_intervals
+        self._X, eps, smooth, fuel, J, g = self._assemble()
         integer_mode = ca.substitute(fuel, ca.vertcat(eps, smooth), ca.DM([1.0, 0.0]))
         self.fuel_fun = ca.Function("fuel", [self._X], [integer_mode])
         self.cost_fun = ca.Function("cost", [self._X], [ca.substitute(J, ca.vertcat(eps, smooth), ca.DM([1.0, 0.0]))])
@@ -515,6 +519,22 @@ class BenchmarkNLP:
         self._solver(self.options.max_iter)
         self.lbg = np.concatenate([np.zeros(self.n_eq * N), np.full(self.n_ineq * N, -np.inf)])
         self.ubg = np.zeros((self.n_eq + self.n_ineq) * N)
+
+    def design_model(self) -> ca.Function:
+        """f(x, design), g(x, design): this problem's objective and constraints (the integer model, clutch as
+        decided by its variable, as :meth:`residuals`) with the six design variables as an input in the order of
+        :data:`~hhv_nlp.models.design.DESIGN_NAMES` (Table 1 units), through the same plant model: CasADi
+        differentiates them with respect to the design. At this problem's own design they equal ``cost_fun`` and
+        the constraints of :meth:`residuals`. The adiabatic fidelity's isentrope is tabulated for one design, so
+        the design model needs the isothermal or thermal fidelity."""
+        if self.fidelity == "adiabatic":
+            raise ValueError("the design model needs the isothermal or thermal accumulator (the adiabatic "
+                             "fidelity's isentrope is tabulated for the problem's own design)")
+        d = ca.SX.sym("design", len(DESIGN_NAMES))
+        X, eps, smooth, _, J, g = self._assemble(d)
+        mode = ca.vertcat(eps, smooth)
+        J, g = (ca.substitute(e, mode, ca.DM([1.0, 0.0])) for e in (J, g))
+        return ca.Function("design_model", [X, d], [J, g], ["x", "design"], ["f", "g"])
 
     def residuals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(equality residuals (n_eq, N), inequality values (n_ineq, N), <= 0 when met) at ``x``, clutch as
@@ -1212,45 +1232,3 @@ class BenchmarkNLP:
                                  status=status, notes=tuple(self.notes))
 
 
-def solve_benchmark(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
-                    soc_final: float | None = None, options: BenchmarkOptions = BenchmarkOptions(),
-                    quiet: bool = True, gas_temperature_initial_k: float | None = None) -> BenchmarkSolution:
-    """Build and solve the benchmark NLP (see the module docstring; ``options.method`` envelope:
-    :mod:`hhv_nlp.ocp.envelope`)."""
-    if options.method == "envelope":
-        from hhv_nlp.ocp.envelope import EnvelopeNLP
-
-        return EnvelopeNLP(truck, cycle, fidelity, soc_initial, soc_final, options,
-                           gas_temperature_initial_k).solve(quiet=quiet)
-    nlp = BenchmarkNLP(truck, cycle, fidelity, soc_initial, soc_final, options, gas_temperature_initial_k)
-    return nlp.solve(quiet=quiet)
-
-
-def benchmark_results(truck: Truck, cycle: Cycle, sol: BenchmarkSolution, fidelity: str, problem_name: str,
-                      options: BenchmarkOptions, soc_final_target: float):
-    """Results in the common schema, with the relaxed bound, the integer result and the solver's figures."""
-    from dataclasses import asdict
-
-    from hhv_nlp.pm_results import power_management_results
-
-    fuel = float(sol.fuel_g.sum())
-    summary = {
-        "controller": ("direct-collocation NLP" if options.method == "collocation"
-                       else "direct-collocation NLP (fuel envelope)"),
-        "terminal_cost_g": sol.total_cost - fuel,
-        # null when the relaxed problem was not solved (option search_from)
-        "relaxed_cost_g": None if np.isnan(sol.relaxed_cost) else sol.relaxed_cost,
-        "relaxed_fuel_g": None if np.isnan(sol.relaxed_fuel_g) else sol.relaxed_fuel_g,
-        "integer_cost_g": sol.total_cost,
-        "integrality_gap_percent": (None if np.isnan(sol.relaxed_cost)
-                                    else 100.0 * (sol.total_cost - sol.relaxed_cost) / sol.relaxed_cost),
-        "rounding_passes": sol.rounding_passes,
-        "pm_engaged_intervals": int(np.sum(sol.engaged)),
-        "heuristic_notes": list(sol.notes),
-        "options": asdict(options),
-        "solver": {"name": "IPOPT", "status": sol.status, "iterations": sol.iterations,
-                   "build_seconds": sol.build_seconds, "solve_seconds": sol.solve_seconds},
-    }
-    return power_management_results(truck, cycle, "benchmark", problem_name, fidelity, sol.soc, sol.v, sol.T_gas,
-                                    sol.T_pm, sol.x, sol.engaged > 0.5, sol.gear, sol.fuel_g, soc_final_target,
-                                    summary)

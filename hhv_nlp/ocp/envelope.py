@@ -48,6 +48,7 @@ from hhv_nlp import interrupts
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import transmit
+from hhv_nlp.models.engine_path import best_gear
 from hhv_nlp.ocp.benchmark import (
     FEASIBLE_AT_LIMIT,
     KNM,
@@ -64,13 +65,7 @@ from hhv_nlp.ocp.benchmark import (
 )
 from hhv_nlp.ocp.ipopt import SolverFailure, output
 from hhv_nlp.ocp.separable import build_separable, interval_derivatives
-from hhv_nlp.simulate import best_gear
 
-# options of the collocation method that the envelope method has no use for: a problem file that sets one away from
-# its default is told so instead of having it ignored (it solves from a flat start, has no continuation, window
-# search or search_from)
-ENVELOPE_UNUSED = ("warm_start", "search_from", "relaxed_only", "window_search_passes", "window_search_polish")
-ENVELOPE_ONLY = ("envelope_torque_points", "envelope_rounding")  # options the collocation method has no use for
 NZ = 5
 # controls of an interval, both problems: stroke parts, PM propshaft torque [kN m], then
 U_XP, U_XM, U_TPM = 0, 1, 2

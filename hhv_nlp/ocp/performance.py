@@ -17,7 +17,6 @@ gear wins. Cross-check: a bracketing root-find of the force balance.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -28,7 +27,6 @@ from hhv_nlp.cycles import MPH
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import gas
 from hhv_nlp.models import pump_motor as pm
-from hhv_nlp.models import vehicle as veh
 from hhv_nlp.models.driveline import (
     converter_match,
     engine_speed_locked,
@@ -37,23 +35,12 @@ from hhv_nlp.models.driveline import (
     wheel_force_from_turbine,
 )
 from hhv_nlp.models.powertrain import Truck
+from hhv_nlp.models.traction import engine_net_torque, excess_force, locked_gear_speed_range, resistance_force
 from hhv_nlp.ocp.ipopt import SolverFailure, solve_opti
 from hhv_nlp.ocp.transcription import collocation_defects
 
 # ---------------------------------------------------------------------------------------------- shared physics
 PM_MIN_STROKE = 0.3  # a PM that drives works between 30 % and full stroke; below that it is declutched
-
-
-def resistance_force(truck: Truck, v, grade_rad=0.0):
-    """Road load without the inertial term [N] (paved test track: the default rolling coefficient)."""
-    return veh.road_load_force(v, 0.0, grade_rad, mass_kg=truck.mass_kg, m_eq_kg=truck.m_eq_kg,
-                               rolling_coeff=truck.rolling_resistance["default"], drag_coeff=truck.drag_coefficient,
-                               frontal_area_m2=truck.frontal_area_m2, air_density_kg_m3=truck.air_density_kg_m3)
-
-
-def engine_net_torque(truck: Truck, w_e, u=1.0):
-    """Brake torque left for the driveline at throttle ``u`` after the accessories [N m]."""
-    return u * truck.engine.max_torque(w_e, truck.engine_scale) - truck.accessory_power_w / w_e
 
 
 def pm_force(truck: Truck, x, v, ratio: float, dp):
@@ -463,21 +450,6 @@ def _first_crossing(t: np.ndarray, v: np.ndarray, target: float) -> float | None
     return None
 
 
-# ----------------------------------------------------------------------------------------------- gradeability
-def excess_force(truck: Truck, v, gear: int, grade_rad: float):
-    """Engine-only tractive force minus road load at steady speed ``v`` in a locked ``gear`` [N]."""
-    w = engine_speed_locked(truck.driveline, v, gear)
-    F = wheel_force_from_turbine(truck.driveline, engine_net_torque(truck, w), gear)
-    return F - resistance_force(truck, v, grade_rad)
-
-
-def locked_gear_speed_range(truck: Truck, gear: int) -> tuple[float, float]:
-    """Vehicle speeds [m/s] at which a locked ``gear`` keeps the engine between idle and high idle."""
-    dl, e = truck.driveline, truck.engine
-    k = dl.final_drive_ratio * dl.gear_ratios[gear - 1] / dl.wheel_radius_m
-    return e.idle_speed_rad_s / k, e.high_idle_speed_rad_s / k
-
-
 def gradeability_rootfind(truck: Truck, grade_rad: float) -> dict:
     """Highest steady speed per locked gear by bracketing the last sign change of the excess force."""
     dl = truck.driveline
@@ -544,129 +516,3 @@ def gradeability_nlp(truck: Truck, grade_rad: float, quiet: bool = True) -> dict
     return best
 
 
-# ----------------------------------------------------------------------------------------------- tasks
-def _case_truck(problem, engine_scale: float) -> Truck:
-    from hhv_nlp.models.powertrain import build_truck
-
-    return build_truck(problem.vehicle, dict(problem.design, engine_scale=engine_scale))
-
-
-def run_acceleration(problem, quiet: bool = True):
-    """Task ``acceleration``: every case as a forward full-throttle run and as the NLP, side by side."""
-    import pandas as pd
-
-    from hhv_nlp.results import Results
-
-    o = problem.solver
-    v_target = o["target_speed_mph"] * MPH
-    rows, traces = [], []
-    for case in o["cases"]:
-        truck = _case_truck(problem, case["engine_scale"])
-        use_pm = problem.powertrain == "hybrid" and case["soc_initial"] > 0
-        if not quiet:
-            print(f"  acceleration case {case['label']}: s = {case['engine_scale']}, SOC0 = {case['soc_initial']}")
-        sim = full_throttle_simulation(truck, v_target, case["soc_initial"], problem.accumulator_fidelity,
-                                       o["shift_time_s"], use_pm)
-        t_case = time.perf_counter()
-        nlp = acceleration_nlp(truck, v_target, case["soc_initial"], problem.accumulator_fidelity,
-                               o["shift_time_s"], use_pm, sim, o["intervals_per_phase"], o["transcription"],
-                               o["max_time_s"], quiet, o["max_iter"], o["pm_min_stroke"])
-        t_case = time.perf_counter() - t_case  # posing and solving the case's phase NLPs
-        rows.append({
-            "label": case["label"], "engine_scale": case["engine_scale"], "soc_initial": case["soc_initial"],
-            "pm_assist": use_pm, "nlp_time_s": nlp["time_s"], "nlp_time_25mph_s": nlp["time_25mph_s"],
-            "simulation_time_s": sim["time_s"], "simulation_time_25mph_s": sim["time_25mph_s"],
-            "nlp_vs_simulation": nlp["time_s"] / sim["time_s"] - 1.0,
-            "nlp_shift_speeds_mph": [x / MPH for x in nlp["shift_speeds_mps"]],
-            "simulation_shift_speeds_mph": [x / MPH for x in sim["shift_speeds_mps"]],
-            "nlp_final_gear": nlp["final_gear"], "limit_s": o["limit_s"],
-            "meets_limit": bool(nlp["time_s"] < o["limit_s"]),
-            "solver": {"status": nlp["status"], "iterations": nlp["iterations"], "solve_seconds": t_case},
-        })
-        tr = nlp["trace"]
-        traces.append(pd.DataFrame({"case": case["label"], "source": "nlp", "time_s": tr["time_s"],
-                                    "speed_mps": tr["speed_mps"], "gear": tr["gear"],
-                                    "engine_speed_rad_s": tr["engine_speed_rad_s"], "soc": tr["soc"]}))
-        st = sim["trace"]
-        step = max(len(st.time_s) // 400, 1)
-        traces.append(pd.DataFrame({"case": case["label"], "source": "simulation", "time_s": st.time_s[::step],
-                                    "speed_mps": st.speed_mps[::step], "gear": st.gear[::step],
-                                    "engine_speed_rad_s": st.engine_speed_rad_s[::step], "soc": st.soc[::step]}))
-    lines = [f"{r['label']}: 0-{o['target_speed_mph']:g} mph {r['nlp_time_s']:.2f} s (NLP), "
-             f"{r['simulation_time_s']:.2f} s (full-throttle simulation, NLP {100 * r['nlp_vs_simulation']:+.2f} %), "
-             f"0-25 mph {r['nlp_time_25mph_s']:.2f} s; limit {o['limit_s']:g} s "
-             f"{'met' if r['meets_limit'] else 'NOT met'}" for r in rows]
-    summary = {"target_speed_mph": o["target_speed_mph"], "accumulator_fidelity": problem.accumulator_fidelity,
-               "shift_time_s": o["shift_time_s"], "transcription": o["transcription"], "cases": rows,
-               "design": dict(problem.design),
-               "solver": {"name": "IPOPT (speed-domain phase NLP)", "status": "ok",
-                          "iterations": sum(r["solver"]["iterations"] for r in rows), "build_seconds": 0.0,
-                          "solve_seconds": sum(r["solver"]["solve_seconds"] for r in rows)},
-               "paragraph": f"{problem.name}: acceleration\n  " + "\n  ".join(lines)}
-    res = Results("acceleration", problem.name, summary, pd.concat(traces, ignore_index=True))
-
-    def figs(r, folder):
-        from hhv_nlp.plots import figure_acceleration
-
-        figure_acceleration(r.timeseries, folder / "acceleration.png", o["target_speed_mph"])
-        return ["acceleration.png"]
-
-    return res, figs
-
-
-def run_gradeability(problem, quiet: bool = True):
-    """Task ``gradeability``: maximum continuous speed on each grade, NLP and root-find side by side."""
-    import pandas as pd
-
-    from hhv_nlp.results import Results
-
-    o = problem.solver
-    truck = _case_truck(problem, problem.design["engine_scale"])
-    rows, table = [], []
-    t0 = time.perf_counter()
-    for grade, limit in zip(o["grades_percent"], o["min_speeds_mph"], strict=True):
-        th = float(np.arctan(grade / 100.0))
-        nlp = gradeability_nlp(truck, th, True)  # one-variable NLPs: their logs would only be noise
-        ref = gradeability_rootfind(truck, th)
-        if nlp["gear"] is None and ref["gear"] is None:
-            raise SolverFailure(f"gradeability on a {grade:g} % grade", "grade_not_climbable", solver="model")
-        if nlp["gear"] is None or abs(nlp["speed_mps"] - ref["speed_mps"]) > GRADE_AGREEMENT_MPS:
-            found = "no speed" if nlp["gear"] is None else f"{nlp['speed_mps'] / MPH:.2f} mph"
-            raise SolverFailure(f"gradeability on a {grade:g} % grade: the NLP found {found}, the root-find "
-                                f"{ref['speed_mps'] / MPH:.2f} mph", "cross_check_failed", solver="model")
-        if not quiet:
-            print(f"  gradeability {grade:g} %: {nlp['speed_mps'] / MPH:.2f} mph, {nlp['iterations']} IPOPT "
-                  "iterations over the gears")
-        rows.append({"grade_percent": grade, "nlp_speed_mph": nlp["speed_mps"] / MPH, "nlp_gear": nlp["gear"],
-                     "rootfind_speed_mph": ref["speed_mps"] / MPH, "rootfind_gear": ref["gear"],
-                     "difference_mph": (nlp["speed_mps"] - ref["speed_mps"]) / MPH, "limit_mph": limit,
-                     "meets_limit": bool(nlp["speed_mps"] / MPH > limit), "iterations": nlp["iterations"]})
-        for g, vv in nlp["per_gear_mps"].items():
-            table.append({"grade_percent": grade, "gear": g, "nlp_speed_mph": None if vv is None else vv / MPH,
-                          "rootfind_speed_mph": None if ref["per_gear_mps"].get(g) is None
-                          else ref["per_gear_mps"][g] / MPH})
-    lines = [f"{r['grade_percent']:g} % grade: {r['nlp_speed_mph']:.2f} mph in gear {r['nlp_gear']} (NLP), "
-             f"{r['rootfind_speed_mph']:.2f} mph (root-find); limit > {r['limit_mph']:g} mph "
-             f"{'met' if r['meets_limit'] else 'NOT met'}" for r in rows]
-    summary = {"engine_scale": problem.design["engine_scale"], "grades": rows, "design": dict(problem.design),
-               "solver": {"name": "IPOPT (one NLP per gear)", "status": "ok",
-                          "iterations": sum(r["iterations"] for r in rows), "build_seconds": 0.0,
-                          "solve_seconds": time.perf_counter() - t0},
-               "paragraph": f"{problem.name}: gradeability (engine only, s = {problem.design['engine_scale']:g})"
-                            "\n  " + "\n  ".join(lines)}
-    res = Results("gradeability", problem.name, summary, None, {"gradeability_per_gear": pd.DataFrame(table)})
-
-    def figs(r, folder):
-        from hhv_nlp.plots import figure_traction
-
-        figure_traction(truck, o["grades_percent"], rows, folder / "traction.png")
-        return ["traction.png"]
-
-    return res, figs
-
-
-def run_performance_task(problem, truck: Truck, quiet: bool = True):
-    del truck  # each case builds its own truck (engine scale per case)
-    if problem.task == "acceleration":
-        return run_acceleration(problem, quiet)
-    return run_gradeability(problem, quiet)

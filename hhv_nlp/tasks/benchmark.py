@@ -1,0 +1,105 @@
+"""Task ``benchmark``: the DP's power-management problem as an IPOPT NLP, by the collocation or the envelope
+method (:mod:`hhv_nlp.ocp.power_management`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hhv_nlp.cycles import Cycle
+from hhv_nlp.ocp.pm_options import (
+    ENVELOPE_ONLY,
+    ENVELOPE_UNUSED,
+    RELAXED_RETRIES,
+    ROUNDING_BUDGETS,
+    SEARCH_MOVES,
+    SOLVE_METHODS,
+    read_warm_start,
+)
+from hhv_nlp.schema import Field, ProblemError, validate
+
+NAME = "benchmark"
+SPEC = {
+    "method": Field("str", "collocation", choices=SOLVE_METHODS),  # envelope: hhv_nlp/ocp/envelope.py
+    "envelope_torque_points": Field("int", 161, lo=3, hi=5001),
+    "envelope_rounding": Field("str", "braking", choices=ROUNDING_BUDGETS),
+    "transcription": Field("str", "trapezoidal", choices=("trapezoidal", "hermite_simpson")),
+    "terminal": Field("str", "penalty", choices=("penalty", "window")),
+    "alpha_kg": Field("number", 50.0, lo=0.0),
+    "window": Field("number", 0.01, lo=0.0, hi=1.0),
+    "max_iter": Field("int", 3000, lo=1),
+    "tol": Field("number", 1e-6, lo=1e-12, hi=1.0),
+    "rounding_passes": Field("int", 4, lo=1, hi=50),
+    "rounding_gear_solve": Field("bool", True),  # false: gears at the continuation's PM torque (one solve less)
+    # the continuation goes from a smooth clutch to a sharp one
+    "clutch_smoothing": Field("numbers", [0.3, 0.1, 0.03, 0.01], lo=1e-6, hi=10.0, decreasing=True),
+    "continuation_max_iter": Field("int", 1500, lo=1),
+    "clutch_search_passes": Field("int", 16, lo=0, hi=200),
+    "clutch_search_max_iter": Field("int", None, lo=1),  # null: max_iter
+    "clutch_search_moves": Field("str", "trust", choices=SEARCH_MOVES),
+    "clutch_search_trust": Field("number", 0.05, lo=1e-6, hi=1.0),
+    "clutch_search_fraction": Field("number", 0.25, lo=1e-6, hi=1.0),
+    "window_search_passes": Field("int", 0, lo=0, hi=500),
+    "window_search_length": Field("int", 30, lo=2),
+    "window_search_margin": Field("int", None, lo=0),  # null: a window re-solve frees the whole cycle
+    "window_search_polish": Field("int", 0, lo=0, hi=100),  # whole-cycle re-solves when the local windows run out
+    "acceptable_tol": Field("number", None, lo=1e-12, hi=1e3),
+    "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
+    "relaxed_only": Field("bool", False),
+    "warm_start": Field("str", "none"),  # none | rules | a results folder (checked in load_problem)
+    "relaxed_retry": Field("str", "rules", choices=RELAXED_RETRIES),
+    "search_from": Field("str", "none"),  # none | a results folder whose gears and clutch start the search
+}
+
+
+def options(p: dict, design: dict, src: str, base: Path, cycle: Cycle) -> dict:
+    o = validate(dict(p["solver"]), SPEC, src, "solver.")
+    o["clutch_smoothing"] = tuple(o["clutch_smoothing"])
+    # a key the chosen method has no use for may only be left at its default
+    if o["method"] == "envelope":
+        for key in ENVELOPE_UNUSED:
+            if o[key] != SPEC[key].default:
+                raise ProblemError(f"{src}: key 'solver.{key}': not used by solver.method envelope (expected "
+                                   f"{SPEC[key].default!r} or the key left out; docs/envelope.md)")
+    else:
+        for key in ENVELOPE_ONLY:
+            if o[key] != SPEC[key].default:
+                raise ProblemError(f"{src}: key 'solver.{key}': used only by solver.method envelope (this file "
+                                   f"solves by {o['method']}; docs/envelope.md)")
+    if p["powertrain"] != "hybrid":
+        raise ProblemError(f"{src}: key 'powertrain': task benchmark optimises the hybrid's power split (hybrid)")
+    fidelity = p["model"]["accumulator"]
+    if o["warm_start"] not in ("none", "rules"):
+        o["warm_start"] = _results_folder(o["warm_start"], "warm_start", "none, rules or ", base, cycle, fidelity, src)
+    if o["search_from"] != "none":
+        o["search_from"] = _results_folder(o["search_from"], "search_from", "none or ", base, cycle, fidelity, src)
+    return o
+
+
+def _results_folder(spec: str, key: str, other: str, base: Path, cycle: Cycle, fidelity: str, src: str) -> str:
+    """``solver.<key>`` naming a results folder (relative to the problem file): checked now, so that a bad
+    folder stops the run before anything is solved or written; ``other``: the key's other values, for the
+    message."""
+    folder = Path(spec)
+    folder = folder if folder.is_absolute() else base / folder
+    try:
+        read_warm_start(folder, cycle.n_intervals, fidelity == "thermal")
+    except ValueError as exc:
+        raise ProblemError(f"{src}: key 'solver.{key}': expected {other}a results folder of a hybrid run on this "
+                           f"cycle; {exc}") from None
+    return str(folder)
+
+
+def run(problem, quiet: bool = True):
+    from hhv_nlp.models.powertrain import build_truck
+    from hhv_nlp.ocp.benchmark import BenchmarkOptions
+    from hhv_nlp.ocp.power_management import benchmark_results, solve_benchmark
+    from hhv_nlp.plots import hybrid_figures
+
+    truck = build_truck(problem.vehicle, problem.design)
+    o = problem.solver
+    soc_f = problem.soc_final if problem.soc_final is not None else problem.soc_initial
+    opts = BenchmarkOptions(**o)
+    sol = solve_benchmark(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f, opts,
+                          quiet)
+    res = benchmark_results(truck, problem.cycle, sol, problem.accumulator_fidelity, problem.name, opts, soc_f)
+    return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
