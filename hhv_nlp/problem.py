@@ -285,29 +285,13 @@ def load_problem(path: str | Path) -> Problem:
                    cycle_path=None if p["cycle"] in BUILTIN_CYCLES else (base / p["cycle"]).resolve())
 
 
-DP_SPEC = {
-    "soc_points": Field("int", 201, lo=3, hi=5001),
-    "stroke_points": Field("int", 41, lo=3, hi=1001),
-    "torque_points": Field("int", 121, lo=5, hi=5001),
-    "terminal": Field("str", "penalty", choices=("penalty", "window")),
-    "alpha_kg": Field("number", 50.0, lo=0.0),
-    "window": Field("number", 0.01, lo=0.0, hi=1.0),
-    "sweep_soc_points": Field("numbers", None, lo=3, hi=5001),
-    "temperature_points": Field("int", 21, lo=3, hi=401),
-}
-SIMULATE_SPEC = {
-    # a run that misses the trace is a failure (exit 1) unless this is true: then its figures are reported
-    "allow_trace_miss": Field("bool", False),
-}
-
-
 def _check_pressure_limit(vehicle: dict, design: dict, src: str) -> None:
     """The accumulator's pressure limit must lie above its precharge pressure (the empty accumulator at ambient
     temperature): below it no state of charge is allowed at all, and every solver would report nonsense."""
     from hhv_nlp.models import accumulator as acc
+    from hhv_nlp.models.design import Design, truck_fields
 
-    d = acc.AccumulatorDesign(design["acc_fluid_volume_l"] * 1e-3, design["acc_gas_volume_min_l"] * 1e-3,
-                              design["acc_gas_mass_kg"])
+    d = truck_fields(Design.from_mapping(design))["accumulator"]
     th = acc.AccumulatorThermal(ambient_temperature_k=vehicle["accumulator"]["ambient_temperature_k"])
     p0_bar = float(acc.precharge_pressure(d, th)) / 1e5
     p_max = vehicle["accumulator"]["max_pressure_bar"]

@@ -112,6 +112,7 @@ from hhv_nlp.ocp.pm_options import (
     RELAXED_RETRIES,
     SEARCH_MOVES,
     SOLVE_METHODS,
+    BenchmarkOptions,
     read_warm_start,
 )
 from hhv_nlp.ocp.transcription import METHODS, interval_defect
@@ -127,63 +128,6 @@ TRUST_GROWTH = 4.0  # the clutch search's trust radius grows up to this multiple
 LOCAL_PROBLEMS = 8  # window re-solves with a margin: this many sub-cycle NLPs are kept for reuse
 P_DT, P_TREQ, P_WPROP, P_APROP, P_RATIO, P_WPM, P_MOVING, P_FIDLE, P_BOX_HIGH, P_BOX_LOW = range(10)
 NP = 10  # interval data rows before the gears' allowed flags
-
-
-@dataclass(frozen=True)
-class BenchmarkOptions:
-    # collocation (this module) | envelope (hhv_nlp/ocp/envelope.py: the relaxation on the engine-path fuel
-    # envelope, rounding at its prices, integer solves with 5 controls per interval, and the clutch search)
-    method: str = "collocation"
-    envelope_torque_points: int = 161  # envelope: PM torques of the engine-path fuel table per interval
-    # envelope: the rounding holds the relaxation's stored-energy use per braking-to-braking segment (braking) or
-    # over the whole cycle (cycle)
-    envelope_rounding: str = "braking"
-    transcription: str = "trapezoidal"  # trapezoidal | hermite_simpson
-    terminal: str = "penalty"  # penalty | window
-    alpha_kg: float = 50.0
-    window: float = 0.01
-    tol: float = 1e-6
-    rounding_passes: int = 4
-    # step 3: with the clutch rounded, solve once more with the gears relaxed and pick the best gears at that
-    # solve's PM torque (false: at the continuation's own PM torque, one whole-cycle solve less)
-    rounding_gear_solve: bool = True
-    max_iter: int = 3000
-    clutch_smoothing: tuple[float, ...] = (0.3, 0.1, 0.03, 0.01)
-    relaxed_only: bool = False
-    # none | rules (a baseline-rules simulation as the first guess) | a results folder of a hybrid run on the same
-    # cycle (e.g. a DP result): its timeseries.csv as the first guess
-    warm_start: str = "none"
-    # none | a results folder of a hybrid run on the same cycle (e.g. an earlier NLP result): steps 1-4 skipped,
-    # the integer problem solved with that result's gears and clutch and the clutch search started from there
-    # (to go on with a search; the relaxed bound is then not computed)
-    search_from: str = "none"
-    # rules | none: a relaxed solve that fails from a start other than the rules' is solved again from the baseline
-    # rules' simulation (the failure noted)
-    relaxed_retry: str = "rules"
-    continuation_max_iter: int = 1500  # a continuation step that needs more is abandoned (rounding goes on)
-    # a clutch-search re-solve stops here (None: max_iter); its last iterate counts if it meets every constraint
-    # to FEASIBLE_AT_LIMIT (a feasible integer solution, possibly not yet optimal for its pattern), else the move
-    # fails
-    clutch_search_max_iter: int | None = None
-    # IPOPT's "acceptable" stop, off unless acceptable_tol is given: every solve also ends (status
-    # Solved_To_Acceptable_Level) after 15 iterations in a row with overall error <= acceptable_tol, constraint
-    # violation <= 1e-6 and relative objective change <= acceptable_obj_change_tol
-    acceptable_tol: float | None = None
-    acceptable_obj_change_tol: float = 1e-7
-    clutch_search_passes: int = 16  # re-solves of the costate-priced clutch search (step 5); 0: off
-    clutch_search_moves: str = "trust"  # trust | gain (how a search move picks its flips, module docstring)
-    clutch_search_trust: float = 0.05  # trust: summed |SOC change| of the flips in the first move (halved on failure)
-    clutch_search_fraction: float = 0.25  # gain: share of the priced flips in the first move (halved on failure)
-    # re-solves of the window search (step 6, after the clutch search); 0: off
-    window_search_passes: int = 0
-    window_search_length: int = 30  # intervals per window of the window search
-    # a window re-solve may change this many intervals either side of the window, everything else held (None: the
-    # whole cycle is re-solved)
-    window_search_margin: int | None = None
-    # with a margin: when no untried window is priced as paying, the whole cycle is re-solved with the current
-    # integers (its node states between the windows free again) up to this many times; one that pays opens every
-    # window again (0: off)
-    window_search_polish: int = 0
 
 
 @dataclass

@@ -13,41 +13,46 @@ from hhv_nlp.ocp.pm_options import (
     ROUNDING_BUDGETS,
     SEARCH_MOVES,
     SOLVE_METHODS,
+    BenchmarkOptions,
     read_warm_start,
 )
 from hhv_nlp.schema import Field, ProblemError, validate
 
 NAME = "benchmark"
+D = BenchmarkOptions()  # the defaults, written once
+# the solver options of a problem file: BenchmarkOptions' fields with their defaults, each with its allowed range
 SPEC = {
-    "method": Field("str", "collocation", choices=SOLVE_METHODS),  # envelope: hhv_nlp/ocp/envelope.py
-    "envelope_torque_points": Field("int", 161, lo=3, hi=5001),
-    "envelope_rounding": Field("str", "braking", choices=ROUNDING_BUDGETS),
-    "transcription": Field("str", "trapezoidal", choices=("trapezoidal", "hermite_simpson")),
-    "terminal": Field("str", "penalty", choices=("penalty", "window")),
-    "alpha_kg": Field("number", 50.0, lo=0.0),
-    "window": Field("number", 0.01, lo=0.0, hi=1.0),
-    "max_iter": Field("int", 3000, lo=1),
-    "tol": Field("number", 1e-6, lo=1e-12, hi=1.0),
-    "rounding_passes": Field("int", 4, lo=1, hi=50),
-    "rounding_gear_solve": Field("bool", True),  # false: gears at the continuation's PM torque (one solve less)
+    "method": Field("str", D.method, choices=SOLVE_METHODS),  # envelope: hhv_nlp/ocp/envelope.py
+    "envelope_torque_points": Field("int", D.envelope_torque_points, lo=3, hi=5001),
+    "envelope_rounding": Field("str", D.envelope_rounding, choices=ROUNDING_BUDGETS),
+    "transcription": Field("str", D.transcription, choices=("trapezoidal", "hermite_simpson")),
+    "terminal": Field("str", D.terminal, choices=("penalty", "window")),
+    "alpha_kg": Field("number", D.alpha_kg, lo=0.0),
+    "window": Field("number", D.window, lo=0.0, hi=1.0),
+    "max_iter": Field("int", D.max_iter, lo=1),
+    "tol": Field("number", D.tol, lo=1e-12, hi=1.0),
+    "rounding_passes": Field("int", D.rounding_passes, lo=1, hi=50),
+    # false: gears at the continuation's PM torque (one solve less)
+    "rounding_gear_solve": Field("bool", D.rounding_gear_solve),
     # the continuation goes from a smooth clutch to a sharp one
-    "clutch_smoothing": Field("numbers", [0.3, 0.1, 0.03, 0.01], lo=1e-6, hi=10.0, decreasing=True),
-    "continuation_max_iter": Field("int", 1500, lo=1),
-    "clutch_search_passes": Field("int", 16, lo=0, hi=200),
-    "clutch_search_max_iter": Field("int", None, lo=1),  # null: max_iter
-    "clutch_search_moves": Field("str", "trust", choices=SEARCH_MOVES),
-    "clutch_search_trust": Field("number", 0.05, lo=1e-6, hi=1.0),
-    "clutch_search_fraction": Field("number", 0.25, lo=1e-6, hi=1.0),
-    "window_search_passes": Field("int", 0, lo=0, hi=500),
-    "window_search_length": Field("int", 30, lo=2),
-    "window_search_margin": Field("int", None, lo=0),  # null: a window re-solve frees the whole cycle
-    "window_search_polish": Field("int", 0, lo=0, hi=100),  # whole-cycle re-solves when the local windows run out
-    "acceptable_tol": Field("number", None, lo=1e-12, hi=1e3),
-    "acceptable_obj_change_tol": Field("number", 1e-7, lo=0.0, hi=1.0),
-    "relaxed_only": Field("bool", False),
-    "warm_start": Field("str", "none"),  # none | rules | a results folder (checked in load_problem)
-    "relaxed_retry": Field("str", "rules", choices=RELAXED_RETRIES),
-    "search_from": Field("str", "none"),  # none | a results folder whose gears and clutch start the search
+    "clutch_smoothing": Field("numbers", list(D.clutch_smoothing), lo=1e-6, hi=10.0, decreasing=True),
+    "continuation_max_iter": Field("int", D.continuation_max_iter, lo=1),
+    "clutch_search_passes": Field("int", D.clutch_search_passes, lo=0, hi=200),
+    "clutch_search_max_iter": Field("int", D.clutch_search_max_iter, lo=1),  # null: max_iter
+    "clutch_search_moves": Field("str", D.clutch_search_moves, choices=SEARCH_MOVES),
+    "clutch_search_trust": Field("number", D.clutch_search_trust, lo=1e-6, hi=1.0),
+    "clutch_search_fraction": Field("number", D.clutch_search_fraction, lo=1e-6, hi=1.0),
+    "window_search_passes": Field("int", D.window_search_passes, lo=0, hi=500),
+    "window_search_length": Field("int", D.window_search_length, lo=2),
+    "window_search_margin": Field("int", D.window_search_margin, lo=0),  # null: a re-solve frees the whole cycle
+    # whole-cycle re-solves when the local windows run out
+    "window_search_polish": Field("int", D.window_search_polish, lo=0, hi=100),
+    "acceptable_tol": Field("number", D.acceptable_tol, lo=1e-12, hi=1e3),
+    "acceptable_obj_change_tol": Field("number", D.acceptable_obj_change_tol, lo=0.0, hi=1.0),
+    "relaxed_only": Field("bool", D.relaxed_only),
+    "warm_start": Field("str", D.warm_start),  # none | rules | a results folder (checked in load_problem)
+    "relaxed_retry": Field("str", D.relaxed_retry, choices=RELAXED_RETRIES),
+    "search_from": Field("str", D.search_from),  # none | a results folder whose gears and clutch start the search
 }
 
 
