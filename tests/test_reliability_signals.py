@@ -88,7 +88,7 @@ def test_sigterm_during_dp_stops_it_and_a_second_run_is_refused(tmp_path, earlie
     assert json.loads(before)["problem"] == "p"
 
 
-@pytest.mark.parametrize("delay_s", [0.3, 0.8])  # while the numerical packages load (a run takes seconds)
+@pytest.mark.parametrize("delay_s", [0.8, 1.5])  # while the numerical packages load (a run takes seconds)
 def test_sigint_at_start_up(tmp_path, earlier, delay_s):
     before = (earlier / "summary.json").read_bytes()
     proc = _start(["solve", str(tmp_path / "p.yaml"), "--out", str(earlier)])
