@@ -83,7 +83,7 @@ def test_nlp_model_reproduces_the_dp_trajectory(truck, solved):
     Z[5:5 + G] = onehot
     Z[5 + G:] = np.maximum(onehot * np.maximum(T_eng, 0.0) / 1e3, nlp.Tg_min * onehot)
     Z[I_B] = np.where(nlp.moving, Z[5 + G:].sum(axis=0) - T_eng / 1e3, 0.0)
-    X = nlp._join(np.array([dp.soc]), Z)
+    X = nlp.join(np.array([dp.soc]), Z)
     eq, ineq = nlp.residuals(X)
     assert np.max(np.abs(eq[0])) < 1e-7  # the DP's trapezoidal step is the NLP's defect
     assert np.max(np.abs(eq[1:])) < 1e-9  # torque balance and gear weights
@@ -119,7 +119,7 @@ def test_warm_start_from_the_rules_is_only_a_starting_point(truck, launch_cycle)
     c = launch_cycle
     nlp = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions(warm_start="rules"))
     guess = nlp.rules_guess()
-    S, Z = nlp._split(guess)
+    S, Z = nlp.split(guess)
     assert S[0, 0] == pytest.approx(0.3) and np.any(Z[I_XP] > 0)  # the rules' SOC and strokes
     sol = nlp.solve()
     assert sol.relaxed_cost <= sol.total_cost + 1e-9
@@ -134,7 +134,7 @@ def test_warm_start_from_a_dp_result_folder(truck, solved, tmp_path):
     res = dp_results(truck, c, dp, "adiabatic", "dp", DPOptions(soc_points=801), 0.3)
     res.timeseries.to_csv(tmp_path / "timeseries.csv", index=False)
     nlp = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions(warm_start=str(tmp_path)))
-    S, Z = nlp._split(nlp.warm_start_guess())
+    S, Z = nlp.split(nlp.warm_start_guess())
     assert np.allclose(S[0, :-1], dp.soc[:-1], atol=1e-6)
     assert np.allclose(Z[I_XP] - Z[I_XM], np.where(nlp.ratio > 0, dp.x, 0.0), atol=1e-6)
     assert np.array_equal(nlp.solution_gears(nlp.warm_start_guess()), dp.gear)
@@ -304,7 +304,7 @@ def test_defect_multipliers_are_the_costate(truck, launch_cycle):
     sol, _, _ = nlp._run(nlp.initial_guess(), lbx, ubx, "relaxed", True)
     N = launch_cycle.n_intervals
     lam = np.asarray(sol["lam_g"]).ravel()[: nlp.n_eq * N].reshape(N, nlp.n_eq)[:, 0]
-    S, _ = nlp._split(np.asarray(sol["x"]).ravel())
+    S, _ = nlp.split(np.asarray(sol["x"]).ravel())
     dphi = 2 * KNM * opts.alpha_kg * (S[0, N] - 0.7)
     assert dphi < -1.0  # the penalty is active
     assert lam[-1] == pytest.approx(-dphi, rel=1e-5)
@@ -337,7 +337,7 @@ def test_clutch_search_never_raises_the_cost_and_prices_its_own_solution(truck, 
     # where the solution pumps and motors at once, x+ x- > 0, it is not its own decision: that happens only where
     # SOC has no value, in the last stop, with the costate ~1e-5), and for the declutched unit (no flow) the node
     # states' own SOC change
-    _, Z = off._split(x)
+    _, Z = off.split(x)
     single = engaged & (np.minimum(Z[I_XP], Z[I_XM]) < 1e-6)
     assert single.sum() > 10
     assert np.allclose(soc_defect[single, -1], 0.0, atol=1e-7)
@@ -444,8 +444,8 @@ def test_a_local_window_re_solve_holds_the_rest_and_stays_feasible(truck, launch
         k = np.nonzero(free)[0]
         a0, a1 = int(k[0]), int(k[-1]) + 1
         assert np.all(np.diff(k) == 1) and 0 < len(k) <= 20 + 2 * 5  # one run: the window and its margins
-        S, Z = nlp._split(x)
-        S_best, Z_best = nlp._split(x_best)
+        S, Z = nlp.split(x)
+        S_best, Z_best = nlp.split(x_best)
         inside = np.zeros(N + 1, dtype=bool)
         inside[a0 + 1:a1 + (a1 == N)] = True  # the final state is free where the run ends the cycle
         assert np.array_equal(S[:, ~inside], S_best[:, ~inside])  # the states at and beyond its ends held
@@ -455,7 +455,7 @@ def test_a_local_window_re_solve_holds_the_rest_and_stays_feasible(truck, launch
         fuel = np.asarray(nlp.fuel_fun(x)).ravel()
         assert f == pytest.approx(fuel.sum() + 1e3 * 50.0 * (S[0, N] - 0.3) ** 2, rel=1e-12)
         sub = nlp._locals[(a0, a1)]
-        fuel_sub = np.asarray(sub.fuel_fun(sub._join(S[:, a0:a1 + 1], Z[:, a0:a1]))).ravel()
+        fuel_sub = np.asarray(sub.fuel_fun(sub.join(S[:, a0:a1 + 1], Z[:, a0:a1]))).ravel()
         assert fuel_sub == pytest.approx(fuel[a0:a1], rel=1e-12, abs=1e-12)
     assert sol.total_cost <= solved[1].total_cost + 1e-6  # the same run without the window search
     assert set(np.unique(sol.engaged)) <= {0.0, 1.0} and np.all(sol.x[sol.engaged == 0] == 0)

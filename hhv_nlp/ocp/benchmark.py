@@ -490,13 +490,15 @@ class BenchmarkNLP:
         return (g[: self.n_eq * N].reshape(N, self.n_eq).T, g[self.n_eq * N:].reshape(N, self.n_ineq).T)
 
     # ------------------------------------------------------------------ bounds, guesses, unpacking
-    def _split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(node states (nx, N + 1), interval controls (nz, N)) of a decision vector of this problem."""
         N, nx = self.cycle.n_intervals, self.nx
         S = x[: nx * (N + 1)].reshape((N + 1, nx)).T
         Z = x[nx * (N + 1):].reshape((N, self.nz)).T
         return S, Z
 
-    def _join(self, S: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    def join(self, S: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        """The decision vector of node states ``S`` and interval controls ``Z`` (the inverse of :meth:`split`)."""
         return np.concatenate([S.T.ravel(), Z.T.ravel()])
 
     def state_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -547,7 +549,7 @@ class BenchmarkNLP:
         if engaged is not None:
             lbZ[I_E] = ubZ[I_E] = engaged * pm_on
             ubZ[I_XP] = ubZ[I_XM] = np.where(engaged * pm_on > 0, np.inf, 0.0)
-        return self._join(lbS, lbZ), self._join(ubS, ubZ)
+        return self.join(lbS, lbZ), self.join(ubS, ubZ)
 
     def initial_guess(self) -> np.ndarray:
         """PM idle, SOC constant, gears weighted equally among those allowed, the engine carrying the demand."""
@@ -561,7 +563,7 @@ class BenchmarkNLP:
         Z[5:5 + G] = self.allowed / n_allowed
         Z[5 + G:] = np.maximum(self.allowed * np.maximum(self.T_req, 0.0) / KNM, self.Tg_min)
         Z[I_B] = np.where(self.moving, np.maximum(-self.T_req, 0.0) / KNM, 0.0)
-        return self._join(S, Z)
+        return self.join(S, Z)
 
     def warm_start_guess(self) -> np.ndarray:
         """The first guess that option ``warm_start`` names: ``none``, ``rules`` or a results folder."""
@@ -587,7 +589,7 @@ class BenchmarkNLP:
         gears."""
         truck, G = self.truck, self.G
         T_amb = truck.thermal.ambient_temperature_k
-        S, Z = self._split(self.initial_guess())
+        S, Z = self.split(self.initial_guess())
         S[0, :-1] = ts["soc"].to_numpy()
         S[0, -1] = S[0, -2]
         if self.nx == 2:
@@ -607,7 +609,7 @@ class BenchmarkNLP:
             :, onehot.sum(axis=0) == 0]
         Z[5:5 + G] = onehot
         Z[5 + G:] = np.maximum(self.allowed * share / KNM, self.Tg_min)
-        return self._join(S, Z)
+        return self.join(S, Z)
 
     # ------------------------------------------------------------------ solving
     def ipopt_settings(self, quiet: bool, max_iter: int) -> dict:
@@ -698,9 +700,9 @@ class BenchmarkNLP:
         status = stats.get("return_status", "unknown")
         if not self.options.relaxed_only:
             lbs, _ = self.bounds()
-            S, Z = self._split(lbs)
+            S, Z = self.split(lbs)
             Z[I_E] = self.ratio > 0  # e is not used while smoothing; fixed so x+ + x- <= 1
-            lbs = self._join(S, Z)
+            lbs = self.join(S, Z)
             threshold = 1e-3  # the relaxed solution's own strokes if no continuation step succeeds
             for eps in self.options.clutch_smoothing:
                 try:
@@ -787,7 +789,7 @@ class BenchmarkNLP:
         Returns ((x, sol, stats) of the best integer solve, passes, iterations, seconds); raises SolverFailure
         when the first integer solve fails."""
         iterations, t_solve = 0, 0.0
-        _, Z = self._split(x)
+        _, Z = self.split(x)
         engaged = np.maximum((Z[I_XP] + Z[I_XM]) > threshold, self.needs_pm)
         engaged = engaged.astype(float) * (self.ratio > 0)
         # the clutch first, gears still relaxed (the gear that is best depends on the PM torque)
@@ -800,7 +802,7 @@ class BenchmarkNLP:
                 x = np.asarray(sol["x"]).ravel()
             except SolverFailure as err:  # the gears are then chosen at the continuation's PM torque
                 self._note(f"clutch-fixed relaxed solve: IPOPT {err.status}; gears from the last step", quiet)
-        _, Z = self._split(x)
+        _, Z = self.split(x)
         # without the solve: the continuation's PM torque, none where the clutch was rounded open
         T_pm = Z[I_TPM] if self.options.rounding_gear_solve else np.where(engaged > 0, Z[I_TPM], 0.0)
         gears = self.best_gears(T_pm * KNM, Z[I_B] * KNM, self.solution_gears(x))
@@ -827,7 +829,7 @@ class BenchmarkNLP:
             # next candidate from the best integer solution: the model's best gear at its PM torque and the
             # clutch opened where the stroke is zero; stop when that was tried already
             x = best[0]
-            _, Z = self._split(x)
+            _, Z = self.split(x)
             gears = self.best_gears(Z[I_TPM] * KNM, Z[I_B] * KNM, self.solution_gears(x))
             engaged = (self.clutch_state(x) * (((Z[I_XP] + Z[I_XM]) > 1e-4) | (self.needs_pm > 0))).astype(float)
             if (gears.tobytes(), engaged.tobytes()) in tried:
@@ -859,7 +861,7 @@ class BenchmarkNLP:
         is the change of the interval's SOC increment that choosing one instead of the other induces.
         """
         N, nx = self.cycle.n_intervals, self.nx
-        S, Z = self._split(x)
+        S, Z = self.split(x)
         lam = np.asarray(lam_g).ravel()[: self.n_eq * N].reshape(N, self.n_eq).T[:nx]
         return self.priced_alternatives(S, lam, Z[I_XP] - Z[I_XM])
 
@@ -938,15 +940,15 @@ class BenchmarkNLP:
         the local solve, the rest ``best``'s, which still price the held part). Raises SolverFailure."""
         idx = np.nonzero(free)[0]
         a0, a1 = int(idx[0]), int(idx[-1]) + 1
-        S_best, _ = self._split(best[0])
+        S_best, _ = self.split(best[0])
         t_build = time.perf_counter()
         local = self._local_problem(a0, a1, S_best)
         t_build = time.perf_counter() - t_build  # counted in the solve time: it is part of this re-solve
-        S0, Z0 = self._split(x0)
+        S0, Z0 = self.split(x0)
         lbx, ubx = local.bounds(gears[a0:a1], engaged[a0:a1])
         local.notes, local.failed_seconds = [], 0.0
         try:
-            sol, stats, t = local._run(np.clip(local._join(S0[:, a0:a1 + 1], Z0[:, a0:a1]), lbx, ubx), lbx, ubx,
+            sol, stats, t = local._run(np.clip(local.join(S0[:, a0:a1 + 1], Z0[:, a0:a1]), lbx, ubx), lbx, ubx,
                                        f"{what}, intervals {a0}-{a1 - 1} as their own NLP", quiet,
                                        feasible_at_limit=True)
         except SolverFailure:
@@ -954,10 +956,10 @@ class BenchmarkNLP:
             raise
         finally:
             self.notes.extend(local.notes)  # printed by the local problem already
-        S_loc, Z_loc = local._split(np.asarray(sol["x"]).ravel())
-        S, Z = self._split(best[0].copy())
+        S_loc, Z_loc = local.split(np.asarray(sol["x"]).ravel())
+        S, Z = self.split(best[0].copy())
         S[:, a0:a1 + 1], Z[:, a0:a1] = S_loc, Z_loc
-        x = self._join(S, Z)
+        x = self.join(S, Z)
         N, n_eq, n_ineq, n = self.cycle.n_intervals, self.n_eq, self.n_ineq, a1 - a0
         lam = np.asarray(best[1]["lam_g"]).ravel().copy()
         lam_loc = np.asarray(sol["lam_g"]).ravel()
@@ -979,10 +981,10 @@ class BenchmarkNLP:
         its seconds; IPOPT's status if it failed, else None)."""
         x0 = self._integer_guess(best[0], gears, engaged)
         if strokes is not None:
-            S, Z = self._split(x0)
+            S, Z = self.split(x0)
             k, x_new = strokes
             Z[I_XP, k], Z[I_XM, k] = np.maximum(x_new, 0.0), np.maximum(-x_new, 0.0)
-            x0 = self._join(S, Z)
+            x0 = self.join(S, Z)
         try:
             if free is not None:
                 sol, stats, t = self._solve_locally(best, x0, gears, engaged, free, what, quiet)
@@ -1138,19 +1140,19 @@ class BenchmarkNLP:
 
     def solution_gears(self, x: np.ndarray) -> np.ndarray:
         """Gear (0 stopped) of a solution ``x``: the heaviest weight among the allowed gears."""
-        _, Z = self._split(x)
+        _, Z = self.split(x)
         w = Z[5:5 + self.G]
         return np.where(self.moving, np.argmax(np.where(self.allowed, w, -1.0), axis=0) + 1, 0)
 
     def clutch_state(self, x: np.ndarray) -> np.ndarray:
         """Clutch state (0/1) of an integer solution ``x``."""
-        _, Z = self._split(x)
+        _, Z = self.split(x)
         return (Z[I_E] > 0.5).astype(float)
 
     def _integer_guess(self, x: np.ndarray, gears: np.ndarray, engaged: np.ndarray) -> np.ndarray:
         """The previous solution projected on the fixed gears and clutch (the gear carries the engine's share)."""
         G = self.G
-        S, Z = self._split(x)
+        S, Z = self.split(x)
         Z = Z.copy()
         share = np.sum(Z[5:5 + G] * Z[5 + G:], axis=0)
         onehot = (np.arange(1, G + 1)[:, None] == gears[None, :]) & self.moving[None, :]
@@ -1159,11 +1161,11 @@ class BenchmarkNLP:
         Z[I_E] = engaged * (self.ratio > 0)
         Z[I_XP] *= Z[I_E]
         Z[I_XM] *= Z[I_E]
-        return self._join(S, Z)
+        return self.join(S, Z)
 
     def _solution(self, x, sol, relaxed_cost, relaxed_fuel, passes, iterations, t_solve, status):
         ad = self.truck.accumulator
-        S, Z = self._split(x)
+        S, Z = self.split(x)
         soc = S[0]
         v = acc.specific_volume_from_soc(ad, soc)
         T_gas = np.asarray(self._gas_temperature(v, S[1] if self.nx == 2 else None), float)

@@ -219,11 +219,11 @@ class EnvelopeNLP(BenchmarkNLP):
         t0 = time.perf_counter()
         solver = ca.nlpsol("envelope", "ipopt", problem.nlp, {**self.ipopt_settings(quiet, max_iter),
                                                              **problem.derivatives})
-        lbx, ubx = self._join(lbS, lbZ), self._join(ubS, ubZ)
+        lbx, ubx = self.join(lbS, lbZ), self.join(ubS, ubZ)
         if not quiet:
             print(f"  benchmark NLP (envelope): {what}")
         with output(quiet):
-            sol = solver(x0=np.clip(self._join(S0, Z0), lbx, ubx), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
+            sol = solver(x0=np.clip(self.join(S0, Z0), lbx, ubx), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
                          p=self.soc_final)
         interrupts.check()  # CasADi reports a Ctrl-C inside IPOPT as a failed solve
         stats = solver.stats()
@@ -314,7 +314,7 @@ class EnvelopeNLP(BenchmarkNLP):
                                                             quiet, max_iter)
         at_limit = status == "Maximum_Iterations_Exceeded" and viol <= FEASIBLE_AT_LIMIT
         N, nc = self.cycle.n_intervals, problem.n_constraints
-        S, Z = self._split(x)
+        S, Z = self.split(x)
         return {"ok": status in SUCCESS or at_limit, "status": status, "what": what,
                 "limit_note": (f"{what}: IPOPT {status}; its last iterate (constraint violation {viol:.1e}) was used"
                                if at_limit else None), "cost": cost, "S": S, "Z": Z, "gears": gears.copy(),
@@ -339,7 +339,7 @@ class EnvelopeNLP(BenchmarkNLP):
             self.options.max_iter)
         if status not in SUCCESS:
             raise SolverFailure("benchmark NLP (envelope, relaxed)", status, it_relaxed)
-        S, Z = self._split(x)
+        S, Z = self.split(x)
         nc = problem.n_constraints
         relaxed_fuel = float(np.sum(Z[R_F]))
         H, strokes, gears_c, D = self.priced_alternatives(S, lam[: nc * N].reshape(N, nc).T[: self.nx],
