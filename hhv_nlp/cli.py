@@ -91,6 +91,7 @@ def cmd_solve(args) -> int:
     with output_lock(out, what):
         res, figs = run_problem(problem, quiet=args.quiet)
         interrupts.check()
+        check_output_path(out, what, _read_by(problem))  # again: the folder may have changed during the solve
         write_results(res, out, _meta(problem), figs)
     summary = json.loads((out / "summary.json").read_text())
     print(_paragraph(summary))

@@ -53,8 +53,9 @@ def check_trace(t: np.ndarray, v: np.ndarray, where: str) -> None:
     dt = np.diff(t)
     if np.any(dt <= 0):
         raise CycleError(f"{where}: time_s must be strictly increasing (row {int(np.argmax(dt <= 0)) + 2})")
-    if np.any(dt < MIN_STEP_S):
-        row = int(np.argmax(dt < MIN_STEP_S)) + 2
+    short_step = dt < MIN_STEP_S * (1.0 - 1e-6)  # a 1 kHz trace written as %.3f passes despite round-off
+    if np.any(short_step):
+        row = int(np.argmax(short_step)) + 2
         raise CycleError(f"{where}: time steps must be at least {MIN_STEP_S:g} s (row {row})")
     if t[-1] - t[0] > MAX_DURATION_S:
         raise CycleError(f"{where}: lasts {t[-1] - t[0]:.3g} s; at most {MAX_DURATION_S:g} s")

@@ -10,8 +10,10 @@ stops two runs from writing the same folder at once; a lock left by a killed run
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
 import os
+import re
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,6 +23,8 @@ from hhv_nlp.schema import ProblemError, short
 
 MARKER = ".hhv_nlp_result"  # written into every results and comparison folder
 NAME_MAX = 255  # bytes per path component on the usual file systems
+# the temporary folder ".NAME.tmp-PID-XXXXXXXX" beside the result needs this much more than NAME itself
+SUFFIX_ROOM = 32
 PATH_MAX = 4096
 
 
@@ -59,10 +63,15 @@ def check_output_path(out: str | Path, what: str, protect: tuple[Path, ...] = ()
         raise ProblemError(f"{what}: the folder name is {len(os.fsencode(text))} bytes long (at most {PATH_MAX})")
     path = Path(text)
     for part in path.parts:
-        if len(os.fsencode(part)) > NAME_MAX:
+        limit = NAME_MAX - (SUFFIX_ROOM if part == path.name else 0)
+        if len(os.fsencode(part)) > limit:
             raise ProblemError(f"{what}: the name {short(part)} is {len(os.fsencode(part))} bytes long (at most "
-                               f"{NAME_MAX} per folder name)")
-    resolved = path.resolve()
+                               f"{limit} for this folder name)")
+    try:
+        resolved = path.resolve()
+        exists = path.exists()
+    except (OSError, RuntimeError) as exc:  # a symbolic-link loop, among others
+        raise ProblemError(f"{what}: {short(text)} cannot be resolved ({short(str(exc))[1:-1]})") from None
     if path.name in ("", ".", "..") or resolved == Path(resolved.anchor):
         raise ProblemError(f"{what}: {short(text)} is not a folder a run may replace (name a new or a results "
                            "folder)")
@@ -75,7 +84,7 @@ def check_output_path(out: str | Path, what: str, protect: tuple[Path, ...] = ()
         if resolved == f or resolved in f.parents:
             raise ProblemError(f"{what}: {short(text)} holds {f.name}, which the run reads; a results folder is "
                                "replaced whole (name a new or a results folder)")
-    if path.exists() or path.is_symlink():
+    if exists or path.is_symlink():
         if not path.is_dir() or path.is_symlink():
             raise ProblemError(f"{what}: {short(text)} exists and is not a folder")
         if any(path.iterdir()) and not is_result_folder(path):
@@ -93,18 +102,6 @@ def check_output_path(out: str | Path, what: str, protect: tuple[Path, ...] = ()
     if not os.access(probe, os.W_OK | os.X_OK):
         raise ProblemError(f"{what}: no permission to write in {short(str(probe))}")
     return path
-
-
-def _pid_alive(pid: int) -> bool:
-    if pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def lock_path(out: Path) -> Path:
@@ -130,7 +127,7 @@ def output_lock(out: Path, what: str) -> Iterator[None]:
         raise ProblemError(f"{what}: cannot create {short(str(out.parent))} ({exc.strerror})") from None
     lock = lock_path(out)
     try:
-        _take_lock(lock, out, what)
+        fd = _take_lock(lock, out, what)
     except BaseException:
         _remove_empty(created)
         raise
@@ -140,40 +137,49 @@ def output_lock(out: Path, what: str) -> Iterator[None]:
     finally:
         with contextlib.suppress(OSError):
             lock.unlink()
+        os.close(fd)  # releases the lock
         if not out.exists():
             _remove_empty(created)
 
 
-def _take_lock(lock: Path, out: Path, what: str) -> None:
-    for _ in range(3):
+def _take_lock(lock: Path, out: Path, what: str) -> int:
+    """An exclusive ``flock`` on the lock file; returns its descriptor. The kernel drops the lock when its process
+    ends, however it ends, so a lock file left by a killed run is simply taken."""
+    for _ in range(10):
         try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            try:
-                pid = int(lock.read_text().strip() or 0)
-            except (OSError, ValueError):
-                pid = 0
-            if pid and _pid_alive(pid) and pid != os.getpid():
-                raise ProblemError(f"{what}: {short(str(out))} is being written by another hhv-nlp run (process "
-                                   f"{pid}); wait for it to finish or choose another folder") from None
-            with contextlib.suppress(OSError):
-                lock.unlink()  # left by a run that was killed
-            continue
+            fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o644)
         except OSError as exc:
             raise ProblemError(f"{what}: cannot write in {short(str(out.parent))} ({exc.strerror})") from None
-        with os.fdopen(fd, "w") as fh:
-            fh.write(f"{os.getpid()}\n")
-        return
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.read(fd, 32).decode(errors="replace").strip()
+            os.close(fd)
+            who = f" (process {holder})" if holder.isdigit() else ""
+            raise ProblemError(f"{what}: {short(str(out))} is being written by another hhv-nlp run{who}; wait for it "
+                               "to finish or choose another folder") from None
+        try:
+            same = os.stat(lock).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:  # the run before removed the file between our open and our lock: lock the new one
+            os.close(fd)
+            continue
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        return fd
     raise ProblemError(f"{what}: could not take the lock {short(str(lock))}")
 
 
 def remove_stale_siblings(out: Path) -> None:
     """Remove the temporary and backup folders that runs killed while writing ``out`` left beside it (called
-    with the lock held, so no live run owns them)."""
-    for pattern in (f".{out.name}.tmp-*", f".{out.name}.old-*"):
-        for p in out.parent.glob(pattern):
-            if p.is_dir() and not p.is_symlink():
-                shutil.rmtree(p, ignore_errors=True)
+    with the lock held, so no live run owns them). Only the names this module writes are matched, exactly:
+    ``.NAME.tmp-PID-XXXXXXXX`` and ``.NAME.old-PID``."""
+    name = re.escape(out.name)
+    stale = re.compile(rf"\.{name}\.(tmp-[0-9]+-[A-Za-z0-9_]+|old-[0-9]+)")
+    for p in out.parent.iterdir():
+        if stale.fullmatch(p.name) and p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
 
 
 def _remove_empty(folders: list[Path]) -> None:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from hhv_nlp.interrupts import deferred
+from hhv_nlp.interrupts import Interrupted, deferred
 from hhv_nlp.output_folder import apply_umask, write_marker
 
 
@@ -71,10 +71,17 @@ def install_folder(tmp: Path, out_dir: Path) -> None:
     import fcntl
 
     parent_fd = os.open(out_dir.parent, os.O_RDONLY)
+    done = False
     try:
         fcntl.flock(parent_fd, fcntl.LOCK_EX)
         with deferred():
             _swap(tmp, out_dir)
+            done = True
+    except Interrupted:
+        # a signal held back during the move is delivered as the block ends: the new result is in place by then,
+        # so the run has finished and is reported as written (stopping now would undo nothing)
+        if not done:
+            raise
     finally:
         os.close(parent_fd)  # releases the lock
 

@@ -117,6 +117,15 @@ def test_impossible_cycles(tmp_path, capsys, case, t, v, words):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_1_khz_cycle_is_accepted(tmp_path, capsys):
+    t = np.round(np.arange(0, 20.0005, 0.001), 3)  # as written with %.3f: some steps a hair under 1 ms
+    v = np.minimum(t, 20 - t) * 0.5
+    (tmp_path / "khz.csv").write_text("time_s,speed_mps\n" + "".join(f"{a:.3f},{b:.4f}\n" for a, b in zip(t, v,
+                                                                                                        strict=True)))
+    assert main(["cycle", str(tmp_path / "khz.csv")]) == 0
+    assert "20 s" in capsys.readouterr().out
+
+
 def test_cycle_window_that_never_moves(tmp_path, capsys):
     _csv(tmp_path / "c.csv", np.arange(40.0), np.r_[np.zeros(20), np.linspace(0, 5, 20)])
     rc, err = _solve(tmp_path, CONV + "cycle: c.csv\ncycle_window_s: [0, 15]\n", capsys)

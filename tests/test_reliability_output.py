@@ -81,7 +81,7 @@ def test_out_replaces_an_empty_folder_and_an_earlier_result(work, tmp_path, caps
 @pytest.mark.parametrize("out, words", [
     ("", "empty string"),
     (".", "not a folder a run may replace"),
-    ("a" * 300, "at most 255"),
+    ("a" * 300, "at most 223"),
     ("x\x00y", "NUL"),
 ])
 def test_bad_output_names(work, capsys, monkeypatch, out, words):
@@ -122,14 +122,40 @@ def test_stale_temporary_folders_and_lock_are_cleaned(work, tmp_path, capsys):
 
 def test_a_second_run_on_a_locked_folder_is_refused(work, tmp_path, capsys):
     out = tmp_path / "out"
-    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    code = ("import fcntl, os, sys, time; fd = os.open(sys.argv[1], os.O_CREAT | os.O_RDWR); "
+            "fcntl.flock(fd, fcntl.LOCK_EX); os.write(fd, str(os.getpid()).encode()); print('held', flush=True); "
+            "time.sleep(60)")
+    holder = subprocess.Popen([sys.executable, "-c", code, str(lock_path(out))], stdout=subprocess.PIPE, text=True)
     try:
-        lock_path(out).write_text(f"{holder.pid}\n")
-        _refused(capsys, ["solve", str(work / "p.yaml"), "--out", str(out)], "being written by another hhv-nlp run")
-        assert not out.exists() and lock_path(out).read_text() == f"{holder.pid}\n"
+        assert holder.stdout.readline().strip() == "held"  # another process holds the lock, as a run does
+        _refused(capsys, ["solve", str(work / "p.yaml"), "--out", str(out)],
+                 f"being written by another hhv-nlp run (process {holder.pid})")
+        assert not out.exists() and lock_path(out).exists()
     finally:
         holder.kill()
         holder.wait()
+    assert main(["solve", str(work / "p.yaml"), "--out", str(out), "--quiet"]) == 0  # its lock died with it
+    capsys.readouterr()
+
+
+def test_only_this_programs_own_leftovers_are_removed(work, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    mine = tmp_path / ".mydata.old-v1"
+    mine.mkdir()
+    (mine / "f").write_text("x")
+    for name in ("*", "res[1]"):  # names that would be patterns, were they not matched exactly
+        (tmp_path / ".res1.tmp-9-abc").mkdir(exist_ok=True)
+        assert main(["solve", str(work / "p.yaml"), "--out", name, "--quiet"]) == 0
+        assert (mine / "f").read_text() == "x" and (tmp_path / ".res1.tmp-9-abc").is_dir()
+    capsys.readouterr()
+
+
+def test_symbolic_link_loop_and_long_names_are_refused_first(work, tmp_path, capsys):
+    (tmp_path / "loop").symlink_to(tmp_path / "loop")
+    _refused(capsys, ["solve", str(work / "b.yaml"), "--out", str(tmp_path / "loop")], "cannot be resolved")
+    _refused(capsys, ["compare", str(work), str(work), "--out", str(tmp_path / "loop")], "cannot be resolved")
+    # 245 bytes fit a folder name but not the temporary folder beside it: refused before the solve
+    _refused(capsys, ["solve", str(work / "b.yaml"), "--out", str(tmp_path / ("a" * 245))], "at most 223")
 
 
 def _write_many(folder: str, tag: int) -> None:

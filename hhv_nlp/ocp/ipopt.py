@@ -105,9 +105,11 @@ def _stderr_held():
         try:
             yield
         finally:
-            sys.stderr.flush()
-            os.dup2(saved, fd)
-            os.close(saved)
+            with interrupts.deferred():  # a second Ctrl-C here must not leave stderr on the held file
+                with contextlib.suppress(OSError, ValueError):
+                    sys.stderr.flush()
+                os.dup2(saved, fd)
+                os.close(saved)
             held.seek(0)
             lines = held.read().decode(errors="replace").splitlines(keepends=True)
             if interrupts.received() is not None:
