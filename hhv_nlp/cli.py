@@ -165,11 +165,9 @@ def cmd_cycle(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    import tempfile
-
     from hhv_nlp.compare import comparison_figures, comparison_table, load_for_compare
-    from hhv_nlp.output_folder import apply_umask, check_output_path, output_lock, write_marker
-    from hhv_nlp.results import install_folder
+    from hhv_nlp.output_folder import check_output_path, output_lock
+    from hhv_nlp.results import staged_folder
 
     out = None
     if args.out is not None:
@@ -182,19 +180,9 @@ def cmd_compare(args) -> int:
                 "rms_soc_difference", "solve_seconds"]
         print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     if out is not None:
-        import shutil
-
-        with output_lock(out, "--out"):
-            tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-{os.getpid()}-", dir=out.parent))
-            try:
-                table.to_csv(tmp / "comparison.csv", index=False, float_format="%.6g")
-                comparison_figures(runs, tmp)
-                write_marker(tmp, "compare")
-                apply_umask(tmp)
-                install_folder(tmp, out)
-            except BaseException:
-                shutil.rmtree(tmp, ignore_errors=True)
-                raise
+        with output_lock(out, "--out"), staged_folder(out, "compare") as tmp:
+            table.to_csv(tmp / "comparison.csv", index=False, float_format="%.6g")
+            comparison_figures(runs, tmp)
         print(f"comparison written to {out}/")
     return EXIT_OK
 

@@ -145,10 +145,6 @@ class Problem:
     cycle_path: Path | None = None  # the cycle's CSV file when it is not a built-in cycle
 
 
-def _read_yaml(path: Path) -> Any:
-    return read_yaml(path)
-
-
 def load_vehicle(spec: str, base_dir: Path | None = None, overrides: dict | None = None,
                  origin: str = "") -> tuple[str, dict]:
     """Load and validate a vehicle file (built-in name 'fmtv' or a path), applying dotted-key overrides."""
@@ -160,7 +156,7 @@ def load_vehicle(spec: str, base_dir: Path | None = None, overrides: dict | None
             path = base_dir / path
         if not path.exists():
             raise ProblemError(f"{origin}: key 'vehicle': file {path} not found (built-in vehicles: fmtv)")
-    data, _ = _read_yaml(path)
+    data, _ = read_yaml(path)
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -229,7 +225,7 @@ def _check_vehicle_consistency(v: dict, src: str) -> None:
 def load_problem(path: str | Path) -> Problem:
     """Read, validate and resolve a problem file. Raises :class:`ProblemError` with a one-line message."""
     path = Path(path)
-    data, text = _read_yaml(path)
+    data, text = read_yaml(path)
     src = str(path)
     if not isinstance(data, dict):
         raise ProblemError(f"{src}: expected a mapping of keys at the top level, got {type(data).__name__}")

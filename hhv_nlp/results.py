@@ -6,11 +6,12 @@ interrupted or failed run never leaves a half-written folder and never destroys 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,9 +44,7 @@ def write_results(results: Results, out_dir: Path, meta: dict,
     The caller checks ``out_dir`` first (:func:`hhv_nlp.output_folder.check_output_path`): it is replaced whole.
     """
     out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-{os.getpid()}-", dir=out_dir.parent))
-    try:
+    with staged_folder(out_dir, results.task) as tmp:
         summary = results.full_summary(meta)
         figs: list[str] = []
         if results.timeseries is not None:
@@ -56,13 +55,25 @@ def write_results(results: Results, out_dir: Path, meta: dict,
             figs = figures(results, tmp)
         summary["figures"] = figs
         (tmp / "summary.json").write_text(json_text(summary))
-        write_marker(tmp, results.task)
+    return out_dir
+
+
+@contextlib.contextmanager
+def staged_folder(out_dir: Path, kind: str) -> Iterator[Path]:
+    """A hidden temporary sibling of ``out_dir`` to write into; when the block ends it gets the marker (``kind``:
+    the task or 'compare') and the umask's permissions and replaces ``out_dir`` whole. If the block fails, it is
+    removed and ``out_dir`` stays as it was. Its name, ``.NAME.tmp-PID-XXXXXXXX``, is the one
+    :func:`hhv_nlp.output_folder.remove_stale_siblings` cleans up after a killed run."""
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-{os.getpid()}-", dir=out_dir.parent))
+    try:
+        yield tmp
+        write_marker(tmp, kind)
         apply_umask(tmp)
         install_folder(tmp, out_dir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return out_dir
 
 
 def install_folder(tmp: Path, out_dir: Path) -> None:
