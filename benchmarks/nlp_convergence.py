@@ -25,8 +25,9 @@ import numpy as np
 
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.models.tables import SmoothTable
-from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions
+from hhv_nlp.ocp.collocation import BenchmarkNLP
 from hhv_nlp.ocp.ipopt import ipopt_options
+from hhv_nlp.ocp.pm_options import BenchmarkOptions
 from hhv_nlp.problem import load_problem
 
 
@@ -73,9 +74,9 @@ def fixed_integer_solve(truck, problem) -> tuple[int, float, float, str]:
     gears = nlp.best_gears(np.zeros(N), np.zeros(N), nlp.solution_gears(nlp.initial_guess()))
     engaged = (nlp.ratio > 0).astype(float)
     lbx, ubx = nlp.bounds(gears, engaged)
-    solver = ca.nlpsol("fixed", "ipopt", nlp._nlp, ipopt_options(True, 3000, nlp.options.tol))
+    solver = ca.nlpsol("fixed", "ipopt", nlp.nlp, ipopt_options(True, 3000, nlp.options.tol))
     t = time.perf_counter()
-    sol = solver(x0=nlp._integer_guess(nlp.initial_guess(), gears, engaged), lbx=lbx, ubx=ubx, lbg=nlp.lbg,
+    sol = solver(x0=nlp.integer_guess(nlp.initial_guess(), gears, engaged), lbx=lbx, ubx=ubx, lbg=nlp.lbg,
                  ubg=nlp.ubg, p=[1.0, 0.0])
     st = solver.stats()
     return int(st["iter_count"]), time.perf_counter() - t, float(sol["f"]), st["return_status"]

@@ -34,9 +34,9 @@ from hhv_nlp.cycles import load_cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.engine import MAP_FITS
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions
+from hhv_nlp.ocp.collocation import BenchmarkNLP
 from hhv_nlp.ocp.ipopt import SolverFailure
-from hhv_nlp.ocp.pm_options import ROUNDING_BUDGETS, SEARCH_MOVES, SOLVE_METHODS, read_warm_start
+from hhv_nlp.ocp.pm_options import ROUNDING_BUDGETS, SEARCH_MOVES, SOLVE_METHODS, BenchmarkOptions, read_warm_start
 from hhv_nlp.ocp.power_management import solve_benchmark
 from hhv_nlp.problem import load_problem
 
@@ -209,9 +209,9 @@ def build_time(problem: str) -> None:
 
     p, nlp, t_build = problem_nlp(problem)
     t = time.perf_counter()
-    ca.nlpsol("another", "ipopt", nlp._nlp, ipopt_options(True))
+    ca.nlpsol("another", "ipopt", nlp.nlp, ipopt_options(True))
     t_more = time.perf_counter() - t
-    print(f"| {problem} | {p.cycle.n_intervals} | {nlp._X.shape[0]} | {t_build:.1f} | {t_more:.1f} |", flush=True)
+    print(f"| {problem} | {p.cycle.n_intervals} | {nlp.nlp['x'].shape[0]} | {t_build:.1f} | {t_more:.1f} |", flush=True)
 
 
 def solve_times(problem: str, repeat: int) -> None:

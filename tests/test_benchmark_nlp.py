@@ -13,21 +13,15 @@ from hhv_nlp.cycles import Cycle
 from hhv_nlp.dp import DPOptions, dp_results, solve_dp
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.benchmark import (
-    I_B,
-    I_E,
-    I_TPM,
-    I_XM,
-    I_XP,
-    BenchmarkNLP,
-    BenchmarkOptions,
-    trust_move,
-    window_reallocation,
-)
-from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure
-from hhv_nlp.ocp.pm_options import read_warm_start
+from hhv_nlp.ocp.clutch_search import MIN_SAVING_G, saves, trust_move
+from hhv_nlp.ocp.collocation import BenchmarkNLP
+from hhv_nlp.ocp.collocation_transcription import I_XM, I_XP
+from hhv_nlp.ocp.ipopt import FEASIBLE_AT_LIMIT, SUCCESS, SolverFailure, constraint_violation, nlpsol_ipopt
+from hhv_nlp.ocp.pm_options import BenchmarkOptions, read_warm_start
+from hhv_nlp.ocp.pm_problem import KNM
 from hhv_nlp.ocp.power_management import benchmark_results, solve_benchmark
 from hhv_nlp.ocp.transcription import interval_defect
+from hhv_nlp.ocp.window_search import window_reallocation
 
 
 @pytest.fixture(scope="module")
@@ -74,16 +68,8 @@ def test_nlp_model_reproduces_the_dp_trajectory(truck, solved):
     """The DP's controls, put into the NLP's interval model, satisfy its defects and give the DP's fuel."""
     c, _, dp = solved
     nlp = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3)
-    N, G = c.n_intervals, nlp.G
-    Z = np.zeros((nlp.nz, N))
-    Z[I_XP], Z[I_XM], Z[I_E] = np.maximum(dp.x, 0), np.maximum(-dp.x, 0), dp.x != 0
-    Z[I_TPM] = dp.T_pm / 1e3
-    T_eng = np.where(nlp.moving, nlp.T_req - dp.T_pm, 0.0)
-    onehot = (np.arange(1, G + 1)[:, None] == dp.gear[None, :]) & nlp.moving[None, :]
-    Z[5:5 + G] = onehot
-    Z[5 + G:] = np.maximum(onehot * np.maximum(T_eng, 0.0) / 1e3, nlp.Tg_min * onehot)
-    Z[I_B] = np.where(nlp.moving, Z[5 + G:].sum(axis=0) - T_eng / 1e3, 0.0)
-    X = nlp.join(np.array([dp.soc]), Z)
+    X = nlp.integer_point(np.array([dp.soc]), dp.x, dp.T_pm, dp.gear, (dp.x != 0).astype(float))
+    assert np.array_equal(nlp.solution_gears(X), dp.gear) and np.array_equal(nlp.clutch_state(X), dp.x != 0)
     eq, ineq = nlp.residuals(X)
     assert np.max(np.abs(eq[0])) < 1e-7  # the DP's trapezoidal step is the NLP's defect
     assert np.max(np.abs(eq[1:])) < 1e-9  # torque balance and gear weights
@@ -240,43 +226,45 @@ def test_cli_benchmark_bad_option_exit_2(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_a_continuation_step_at_its_iteration_limit_hands_on_only_a_feasible_iterate(truck, launch_cycle):
+def test_a_solve_at_its_iteration_limit_hands_on_only_a_feasible_iterate(truck, launch_cycle):
     """Continuation steps only prepare the rounding: at the iteration limit their last iterate is used if it meets
     the constraints to FEASIBLE_AT_LIMIT (and noted), never otherwise; without the flag a solve always raises.
-    IPOPT's iterates are not monotone in feasibility, so a stand-in solver ends at the limit at a chosen point:
-    the relaxed solution (feasible) or the default guess (not)."""
-    from hhv_nlp.ocp.benchmark import FEASIBLE_AT_LIMIT
+    IPOPT's iterates are not monotone in feasibility, so a stand-in solver (the solver factory) ends at the limit
+    at a chosen point: the relaxed solution (feasible) or the default guess (not)."""
+    real = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3)
+    lbx, ubx = real.bounds()
+    relaxed, _, _ = real.solve_once(real.initial_guess(), lbx, ubx, "relaxed")
+    feasible, infeasible = np.asarray(relaxed["x"]).ravel(), real.initial_guess()
+    ends_at = {}
 
-    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3)
-    lbx, ubx = nlp.bounds()
-    relaxed, _, _ = nlp._run(nlp.initial_guess(), lbx, ubx, "relaxed", True)
-    g_fun = ca.Function("g", [nlp._X, nlp._nlp["p"]], [nlp._nlp["g"]])
-
-    class AtLimit:
-        def __init__(self, x):
-            self.x = x
-
+    class AtLimit:  # an IPOPT instance that stops at its limit at the point ends_at["x"]
         def __call__(self, **kw):
-            return {"x": ca.DM(self.x), "g": g_fun(self.x, kw["p"]), "f": ca.DM(0.0)}
+            x = ends_at["x"]
+            return {"x": ca.DM(x), "g": ca.DM(real.constraint_values(x)), "f": ca.DM(0.0), "lam_g": ca.DM(0.0)}
 
         def stats(self):
             return {"return_status": "Maximum_Iterations_Exceeded", "iter_count": 7}
 
-    feasible = np.asarray(relaxed["x"]).ravel()
-    infeasible = nlp.initial_guess()
-    assert nlp._violation({"x": feasible, "g": g_fun(feasible, [1.0, 0.0])}, lbx, ubx) <= FEASIBLE_AT_LIMIT
-    assert nlp._violation({"x": infeasible, "g": g_fun(infeasible, [1.0, 0.0])}, lbx, ubx) > 1e-3
+    def violation(x):
+        return constraint_violation({"x": x, "g": real.constraint_values(x)}, lbx, ubx, real.lbg, real.ubg)
+
+    assert violation(feasible) <= FEASIBLE_AT_LIMIT and violation(infeasible) > 1e-3
+    trace = []
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, solver_factory=lambda *_: AtLimit(),
+                       on_solve=trace.append)
     for x, accepted in ((feasible, True), (infeasible, False)):
-        nlp._solver = lambda limit, x=x: AtLimit(x)
+        ends_at["x"] = x
         with pytest.raises(SolverFailure, match="Maximum_Iterations_Exceeded after 7 iterations"):
-            nlp._run(x, lbx, ubx, "step", True)
+            nlp.solve_once(x, lbx, ubx, "step")
         if accepted:
-            sol, stats, _ = nlp._run(x, lbx, ubx, "step", True, feasible_at_limit=True)
+            sol, stats, _ = nlp.solve_once(x, lbx, ubx, "step", feasible_at_limit=True)
             assert np.array_equal(np.asarray(sol["x"]).ravel(), feasible)
             assert nlp.notes[-1].startswith("step: IPOPT Maximum_Iterations_Exceeded; its last iterate")
         else:
             with pytest.raises(SolverFailure, match="Maximum_Iterations_Exceeded"):
-                nlp._run(x, lbx, ubx, "step", True, feasible_at_limit=True)
+                nlp.solve_once(x, lbx, ubx, "step", feasible_at_limit=True)
+    assert [(r.feasible_at_limit, r.used) for r in trace] == [(False, False), (True, True), (False, False),
+                                                              (True, False)]
 
 
 @pytest.mark.slow
@@ -296,12 +284,10 @@ def test_defect_multipliers_are_the_costate(truck, launch_cycle):
     s_N = s_N-1) lambda = -dPhi/ds_N of the terminal penalty Phi = alpha (s_N - s_f)^2; over a stopped interval
     the costate does not change between two stopped intervals; and while moving, stored energy saves fuel
     (lambda > 0). Measured: lambda_N-1 = 102.254 g per unit SOC."""
-    from hhv_nlp.ocp.benchmark import KNM
-
     opts = BenchmarkOptions()
     nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.7, opts)  # more than braking regenerates
     lbx, ubx = nlp.bounds()
-    sol, _, _ = nlp._run(nlp.initial_guess(), lbx, ubx, "relaxed", True)
+    sol, _, _ = nlp.solve_once(nlp.initial_guess(), lbx, ubx, "relaxed")
     N = launch_cycle.n_intervals
     lam = np.asarray(sol["lam_g"]).ravel()[: nlp.n_eq * N].reshape(N, nlp.n_eq)[:, 0]
     S, _ = nlp.split(np.asarray(sol["x"]).ravel())
@@ -320,17 +306,9 @@ def test_clutch_search_never_raises_the_cost_and_prices_its_own_solution(truck, 
     """With its own strokes the integer solution's defects vanish, so the price of the current decision is the
     interval's fuel; the search keeps only re-solved improvements."""
     off = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, BenchmarkOptions(clutch_search_passes=0))
-    store = {}
-    round_ = off._round
-
-    def keep(*args):
-        store["best"] = round_(*args)[0]
-        return store["best"], 0, 0, 0.0
-
-    off._round = keep
     without = off.solve()
-    x, sol, _ = store["best"]
-    H, strokes, _, soc_defect = off.clutch_prices(x, sol["lam_g"])
+    x = without.decision  # the best integer solution and its multipliers, as the search would price them
+    H, strokes, _, soc_defect = off.clutch_prices(x, without.multipliers)
     engaged = off.clutch_state(x) > 0.5
     assert np.allclose(H[engaged, -1], without.fuel_g[engaged], rtol=1e-6, atol=1e-9)
     # the SOC defect that sizes a flip's trust: zero for the solution's own decision (priced at its net stroke, so
@@ -359,6 +337,14 @@ def test_trust_move_fills_the_radius_passing_over_large_flips():
     assert trust_move(np.array([0.2, 0.1]), 0.05).tolist() == [0]
     taken = trust_move(np.full(40, 0.004), 0.05)
     assert len(taken) == 12 and np.sum(np.full(40, 0.004)[taken]) <= 0.05
+
+
+def test_a_re_solved_move_is_kept_only_if_it_saves_at_least_the_minimum():
+    """The one acceptance rule of both methods' searches: a re-solve must be cheaper by MIN_SAVING_G (1e-6 g), so
+    that IPOPT's round-off between two re-solves of nearly the same pattern is not taken as a saving."""
+    assert MIN_SAVING_G == 1e-6
+    assert saves(100.0, 100.0 - 2e-6)
+    assert not saves(100.0, 100.0 - 5e-7) and not saves(100.0, 100.0) and not saves(100.0, 100.5)
 
 
 def test_window_reallocation_moves_the_windows_soc_use_between_its_intervals():
@@ -393,29 +379,23 @@ def test_window_search_lowers_the_short_cycle_to_the_dp(truck, solved):
 
 
 @pytest.mark.slow
-def test_a_failed_window_re_solve_is_tried_again_without_the_strokes(truck, launch_cycle, solved):
-    """The first window re-solve fails (made to, by IPOPT's own iteration limit of one iteration): the same move
-    is re-solved from the guess without the window's strokes, with the same gears and clutch, and noted; the cost
-    never rises above the clutch search's."""
-    opts = BenchmarkOptions(window_search_passes=3, window_search_length=20)
-    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, opts)
-    calls = []
-    run = nlp._run
-
-    def spy(x0, lbx, ubx, what, quiet, eps=None, max_iter=None, feasible_at_limit=False, **rows):
-        calls.append((what, lbx.copy(), ubx.copy(), x0.copy()))
-        if what.startswith("window search") and len([c for c in calls if c[0].startswith("window")]) == 1:
-            max_iter, feasible_at_limit = 1, False  # fails with Maximum_Iterations_Exceeded
-        return run(x0, lbx, ubx, what, quiet, eps, max_iter, feasible_at_limit, **rows)
-
-    nlp._run = spy
+def test_a_failed_window_re_solve_is_tried_again_without_the_strokes(truck, launch_cycle):
+    """A window re-solve that fails (made to: re-solves capped at one iteration, clutch_search_max_iter, with no
+    clutch search before) is re-solved from the guess without the window's strokes, with the same gears and
+    clutch, and noted; the cost never rises above the integer solution the window search started from."""
+    opts = BenchmarkOptions(clutch_search_passes=0, clutch_search_max_iter=1, window_search_passes=3,
+                            window_search_length=20)
+    trace = []
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, opts, on_solve=trace.append)
     sol = nlp.solve()
-    window = [c for c in calls if c[0].startswith("window search")]
-    assert len(window) >= 2 and window[1][0] == window[0][0] + ", again from the guess without its strokes"
-    assert np.array_equal(window[0][1], window[1][1]) and np.array_equal(window[0][2], window[1][2])
-    assert not np.array_equal(window[0][3], window[1][3])  # the strokes were set in the first guess only
+    window = [m for m in nlp.moves if m.what.startswith("window search")]
+    assert len(window) >= 2 and window[0].failed == "Maximum_Iterations_Exceeded"
+    assert window[1].what == window[0].what + ", again from the guess without its strokes"
+    assert np.array_equal(window[0].gears, window[1].gears) and np.array_equal(window[0].engaged, window[1].engaged)
+    assert not np.array_equal(window[0].x0, window[1].x0)  # the strokes were set in the first guess only
     assert any("tried again without them" in n and "Maximum_Iterations_Exceeded" in n for n in sol.notes)
-    assert sol.total_cost <= solved[1].total_cost + 1e-6  # the same run without the window search
+    rounded = min(r.cost for r in trace if r.what.startswith("integer pass") and r.used)
+    assert sol.total_cost <= rounded + 1e-9
     assert set(np.unique(sol.engaged)) <= {0.0, 1.0}
 
 
@@ -429,16 +409,8 @@ def test_a_local_window_re_solve_holds_the_rest_and_stays_feasible(truck, launch
     N = launch_cycle.n_intervals
     opts = BenchmarkOptions(window_search_passes=20, window_search_length=20, window_search_margin=5)
     nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, opts)
-    local = []
-    solve_locally = nlp._solve_locally
-
-    def spy(best, x0, gears, engaged, free, what, quiet):
-        sol, stats, t = solve_locally(best, x0, gears, engaged, free, what, quiet)
-        local.append((best[0].copy(), free.copy(), np.asarray(sol["x"]).ravel(), float(sol["f"])))
-        return sol, stats, t
-
-    nlp._solve_locally = spy
     sol = nlp.solve()
+    local = [(m.start, m.free, m.x, m.cost) for m in nlp.moves if m.free is not None and m.x is not None]
     assert local, "the window search re-solved nothing"
     for x_best, free, x, f in local:
         k = np.nonzero(free)[0]
@@ -454,7 +426,7 @@ def test_a_local_window_re_solve_holds_the_rest_and_stays_feasible(truck, launch
         assert np.max(np.abs(eq)) < 1e-6 and np.max(ineq) < 1e-6  # every constraint of the whole problem
         fuel = np.asarray(nlp.fuel_fun(x)).ravel()
         assert f == pytest.approx(fuel.sum() + 1e3 * 50.0 * (S[0, N] - 0.3) ** 2, rel=1e-12)
-        sub = nlp._locals[(a0, a1)]
+        sub = nlp.local_problem(a0, a1, S_best)
         fuel_sub = np.asarray(sub.fuel_fun(sub.join(S[:, a0:a1 + 1], Z[:, a0:a1]))).ravel()
         assert fuel_sub == pytest.approx(fuel[a0:a1], rel=1e-12, abs=1e-12)
     assert sol.total_cost <= solved[1].total_cost + 1e-6  # the same run without the window search
@@ -470,23 +442,14 @@ def test_window_search_polish_re_solves_the_whole_cycle_with_the_best_integers(t
     base = dict(window_search_passes=20, window_search_length=20, window_search_margin=5)
     plain = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, BenchmarkOptions(**base)).solve()
     nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, BenchmarkOptions(**base, window_search_polish=2))
-    calls = []
-    resolve = nlp._resolve_move
-
-    def spy(best, gears, engaged, what, quiet, strokes=None, free=None):
-        out = resolve(best, gears, engaged, what, quiet, strokes, free)
-        calls.append((what, free is None, np.array_equal(gears, nlp.solution_gears(best[0])),
-                      np.array_equal(engaged, nlp.clutch_state(best[0])), out[0] is not None))
-        return out
-
-    nlp._resolve_move = spy
     sol = nlp.solve()
-    polish = [i for i, c in enumerate(calls) if "whole cycle re-solved" in c[0]]
+    polish = [m for m in nlp.moves if "whole cycle re-solved" in m.what]
     assert polish, "the search never ran out of windows, so the polish was not reached"
     assert len(polish) <= 2
-    for i in polish:
-        _, whole, same_gears, same_clutch, _ = calls[i]
-        assert whole and same_gears and same_clutch  # the whole cycle, the best solution's integers
+    for m in polish:  # the whole cycle, the best solution's integers
+        assert m.free is None
+        assert np.array_equal(m.gears, nlp.solution_gears(m.start))
+        assert np.array_equal(m.engaged, nlp.clutch_state(m.start))
     assert sol.total_cost <= plain.total_cost + 1e-6
     assert set(np.unique(sol.engaged)) <= {0.0, 1.0} and np.all(sol.x[sol.engaged == 0] == 0)
 
@@ -532,15 +495,22 @@ def test_each_iteration_limit_has_its_own_ipopt_instance_built_once(truck, launc
     """The limit is IPOPT's own max_iter (an iteration callback's stop came one iterate early around IPOPT's
     restoration phase): a solve cut at 3 iterations reports IPOPT's iteration-limit status after exactly 3,
     its instance is kept for the next solve with that limit, and the problem's own limit solves it."""
-    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3)
+    built = []
+
+    def factory(name, problem, options):
+        built.append(options["ipopt.max_iter"])
+        return nlpsol_ipopt(name, problem, options)
+
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, solver_factory=factory)
     lbx, ubx = nlp.bounds()
-    assert list(nlp._ipopts) == [nlp.options.max_iter]  # built with the problem
-    with pytest.raises(SolverFailure, match="Maximum_Iterations_Exceeded after 3 iterations"):
-        nlp._run(nlp.initial_guess(), lbx, ubx, "cut", True, max_iter=3)
-    cut = nlp._solver(3)
-    assert nlp._solver(3) is cut and sorted(nlp._ipopts) == [3, nlp.options.max_iter]
-    sol, stats, _ = nlp._run(nlp.initial_guess(), lbx, ubx, "whole", True)
+    assert built == [nlp.options.max_iter]  # built with the problem
+    for _ in range(2):  # the second cut solve reuses the instance built for the first
+        with pytest.raises(SolverFailure, match="Maximum_Iterations_Exceeded after 3 iterations"):
+            nlp.solve_once(nlp.initial_guess(), lbx, ubx, "cut", max_iter=3)
+    assert built == [nlp.options.max_iter, 3]
+    sol, stats, _ = nlp.solve_once(nlp.initial_guess(), lbx, ubx, "whole")
     assert stats["return_status"] in SUCCESS and stats["iter_count"] > 3
+    assert built == [nlp.options.max_iter, 3]
 
 
 @pytest.mark.slow
@@ -549,19 +519,13 @@ def test_clutch_search_re_solves_are_capped_and_may_hand_on_a_feasible_iterate(t
     cap counts only when feasible: test_a_continuation_step_at_its_iteration_limit_hands_on_only_a_feasible_iterate);
     the rounding's solves do not. The cost still never rises above the rounding's."""
     opts = BenchmarkOptions(clutch_search_passes=4, clutch_search_max_iter=25)
-    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, opts)
-    calls = []
-    run = nlp._run
-
-    def spy(x0, lbx, ubx, what, quiet, eps=None, max_iter=None, feasible_at_limit=False, **rows):
-        calls.append((what, max_iter, feasible_at_limit))
-        return run(x0, lbx, ubx, what, quiet, eps, max_iter, feasible_at_limit, **rows)
-
-    nlp._run = spy
+    trace = []
+    nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, opts, on_solve=trace.append)
     sol = nlp.solve()
-    search = [c for c in calls if c[0].startswith("clutch search")]
-    assert search and all(c[1:] == (25, True) for c in search)
-    assert all(c[1] is None for c in calls if c[0].startswith("integer pass"))
+    search = [r for r in trace if r.what.startswith("clutch search")]
+    assert search and all((r.iteration_limit, r.feasible_at_limit) == (25, True) for r in search)
+    passes = [r for r in trace if r.what.startswith("integer pass")]
+    assert passes and all((r.iteration_limit, r.feasible_at_limit) == (nlp.options.max_iter, False) for r in passes)
     rounded = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
                            BenchmarkOptions(clutch_search_passes=0)).solve()
     assert sol.total_cost <= rounded.total_cost + 1e-6
@@ -619,17 +583,11 @@ def test_rounding_without_the_gear_solve_picks_gears_at_the_continuations_pm_tor
     """rounding_gear_solve: false skips the clutch-fixed solve with relaxed gears (one whole-cycle solve of step 3):
     no solve of that kind runs, the result is still an integer solution that meets every constraint, and it does
     not go below the relaxed bound."""
+    trace = []
     nlp = BenchmarkNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3,
-                       BenchmarkOptions(rounding_gear_solve=False, clutch_search_passes=0))
-    runs = []
-    run = nlp._run
-
-    def spy(x0, lbx, ubx, what, quiet, *args, **kwargs):
-        runs.append(what)
-        return run(x0, lbx, ubx, what, quiet, *args, **kwargs)
-
-    nlp._run = spy
+                       BenchmarkOptions(rounding_gear_solve=False, clutch_search_passes=0), on_solve=trace.append)
     sol = nlp.solve()
+    runs = [r.what for r in trace]
     assert not any("gears relaxed" in w for w in runs) and any("integer pass 1" in w for w in runs)
     assert sol.relaxed_cost <= sol.total_cost + 1e-9
     assert set(np.unique(sol.engaged)) <= {0.0, 1.0} and np.all(sol.x[sol.engaged == 0] == 0)

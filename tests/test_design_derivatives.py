@@ -13,7 +13,8 @@ import pytest
 from hhv_nlp.cycles import two_launches_cycle
 from hhv_nlp.models.design import DESIGN_NAMES, Design, design_of, truck_with_design
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions
+from hhv_nlp.ocp.collocation import BenchmarkNLP
+from hhv_nlp.ocp.pm_options import BenchmarkOptions
 
 REL_STEP = 1e-6  # central differences: truncation ~1e-12, round-off ~1e-10 relative at this step
 

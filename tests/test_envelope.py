@@ -1,6 +1,8 @@
 """The benchmark NLP on the engine-path fuel envelope (solver.method: envelope): its tables against the engine model,
 its relaxed bound and integer result against the DP, and its failures."""
 
+import re
+
 import numpy as np
 import pytest
 from solution_checks import assert_integer_solution
@@ -8,7 +10,6 @@ from solution_checks import assert_integer_solution
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.engine_path import best_gear, engine_points_all_gears
-from hhv_nlp.ocp.benchmark import KNM, P_APROP, P_WPROP, BenchmarkOptions, budget_choice
 from hhv_nlp.ocp.envelope import (
     I_TG,
     TG_MARGIN,
@@ -19,10 +20,38 @@ from hhv_nlp.ocp.envelope import (
     lower_hull,
     segment_choice,
 )
-from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure
+from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure, nlpsol_ipopt
+from hhv_nlp.ocp.pm_options import BenchmarkOptions
+from hhv_nlp.ocp.pm_problem import KNM, P_APROP, P_WPROP, budget_choice
 from hhv_nlp.ocp.power_management import solve_benchmark
 
 ENVELOPE = BenchmarkOptions(method="envelope", clutch_search_passes=16)
+
+
+class Reported:
+    """An IPOPT instance (the solver factory's) whose solves from the ``after``-th on (1-based, counted in
+    ``solves``) report ``status`` instead of IPOPT's, with the returned constraints moved by ``violation``."""
+
+    def __init__(self, solver, solves: list, after: int, status: str, violation: float = 0.0):
+        self.solver, self.solves, self.after, self.status, self.violation = solver, solves, after, status, violation
+
+    def __call__(self, **kw):
+        sol = self.solver(**kw)
+        self.solves.append(float(sol["f"]))
+        if len(self.solves) >= self.after:
+            sol = {**sol, "g": sol["g"] + self.violation}
+        return sol
+
+    def stats(self):
+        stats = dict(self.solver.stats())
+        if len(self.solves) >= self.after:
+            stats["return_status"] = self.status
+        return stats
+
+
+def reporting(solves: list, after: int, status: str, violation: float = 0.0):
+    """A solver factory of :class:`Reported` instances sharing the count ``solves``."""
+    return lambda name, nlp, options: Reported(nlpsol_ipopt(name, nlp, options), solves, after, status, violation)
 
 
 @pytest.fixture(scope="module")
@@ -145,25 +174,20 @@ def test_cli_envelope_writes_relaxed_and_integer_results(solve_cli, tmp_path):
 def test_a_search_move_at_its_iteration_limit_counts_only_when_feasible(truck, launch_cycle, violation, taken):
     """Every search re-solve is reported as stopped at its iteration limit with the given constraint violation:
     a feasible one is a valid integer solution and is taken when cheaper (noted); an infeasible one never."""
-    nlp = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, ENVELOPE)
-    real, calls = nlp._solve_nlp, []
-
-    def at_limit(*args, **kw):
-        x, lam, cost, status, it, t, viol = real(*args, **kw)
-        calls.append(cost)
-        if len(calls) > 2:  # the relaxed and the first integer solve as they are
-            return x, lam, cost, "Maximum_Iterations_Exceeded", it, t, max(viol, violation)
-        return x, lam, cost, status, it, t, viol
-
-    nlp._solve_nlp = at_limit
+    calls = []  # the relaxed and the first integer solve as they are, every later one at its limit
+    nlp = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, ENVELOPE,
+                      solver_factory=reporting(calls, 3, "Maximum_Iterations_Exceeded", violation))
     sol = nlp.solve()
     first = calls[1]
+    assert len(calls) > 3
     if taken:
         assert sol.total_cost < first and sol.total_cost == pytest.approx(min(calls[1:]))
         assert any("its last iterate" in n for n in sol.notes)
     else:
         assert sol.total_cost == first
-        assert sum("move not taken" in n for n in sol.notes) == len(calls) - 2
+        failed = [re.match(r"clutch search: (\d+) re-solve\(s\) failed \(IPOPT Maximum_Iterations_Exceeded\)", n)
+                  for n in sol.notes]
+        assert [int(m.group(1)) for m in failed if m] == [len(calls) - 2]  # every move rejected, and noted
 
 
 def test_a_cycle_the_truck_cannot_follow_is_reported(truck):
@@ -217,17 +241,17 @@ def test_braking_rounding_falls_back_to_the_cycle_rounding_when_its_integer_solv
     """The first integer solve (the braking rounding's) is reported failed: the cycle rounding is solved instead,
     noted, and the result is that of envelope_rounding: cycle."""
     options = BenchmarkOptions(method="envelope", clutch_search_passes=0)
-    nlp = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, options)
-    real, calls = nlp._solve_nlp, []
+    built, trace = [], []
 
-    def first_integer_fails(*args, **kw):
-        out = real(*args, **kw)
-        calls.append(out[2])
-        return (*out[:3], "Infeasible_Problem_Detected", *out[4:]) if len(calls) == 2 else out
+    def first_integer_fails(name, nlp, opts):  # one instance per solve: the second is the first integer solve
+        built.append(name)
+        solver = nlpsol_ipopt(name, nlp, opts)
+        return Reported(solver, [], 1, "Infeasible_Problem_Detected") if len(built) == 2 else solver
 
-    nlp._solve_nlp = first_integer_fails
+    nlp = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, options, solver_factory=first_integer_fails,
+                      on_solve=trace.append)
     sol = nlp.solve()
-    assert len(calls) == 3
+    assert len(trace) == 3 and trace[1].status == "Infeasible_Problem_Detected" and not trace[1].used
     assert any("rounding per braking" in n and "the cycle rounding was solved instead" in n for n in sol.notes)
     cycle = solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3,
                             BenchmarkOptions(method="envelope", clutch_search_passes=0, envelope_rounding="cycle"))

@@ -1,6 +1,7 @@
 """The benchmark NLP on the engine-path fuel envelope (task ``benchmark``, ``solver.method: envelope``).
 
-The same optimal-control problem as :mod:`hhv_nlp.ocp.benchmark` (same interval model, states, transcription,
+The same optimal-control problem as the collocation method, :mod:`hhv_nlp.ocp.collocation` (same data and
+hydraulics of an interval, :class:`~hhv_nlp.ocp.pm_problem.PowerManagementProblem`; same states, transcription,
 terminal condition), solved another way: on the duty cycle in under 30 s without the clutch search (minutes with it)
 instead of the collocation method's hours:
 
@@ -13,9 +14,9 @@ instead of the collocation method's hours:
    solves it from a flat start in about 90 iterations; its cost is the relaxed bound (``relaxed_cost_g``; on the
    torque grid: between grid points the hull is an upper estimate of the true envelope).
 2. rounding: the relaxed solution's defect multipliers price every interval's alternatives (declutched, and
-   engaged on a stroke grid, each with its best gear; :meth:`BenchmarkNLP.priced_alternatives`). Every interval
-   takes the alternative minimising its price plus mu times its SOC defect, mu found by bisection so that the
-   choice's summed SOC defect is the relaxed solution's (:func:`budget_choice`): the relaxation's stored-energy
+   engaged on a stroke grid, each with its best gear; :meth:`PowerManagementProblem.priced_alternatives`). Every
+   interval takes the alternative minimising its price plus mu times its SOC defect, mu found by bisection so that
+   the choice's summed SOC defect is the relaxed solution's (:func:`budget_choice`): the relaxation's stored-energy
    use, spent by integer decisions. ``envelope_rounding: braking`` (the default) holds that budget, with its own
    mu, on every braking-to-braking segment (:func:`braking_segments`): each braking event stores, and the driving
    after it spends, what the relaxation gives them. ``cycle`` holds it once for the whole cycle, which lets the
@@ -26,10 +27,12 @@ instead of the collocation method's hours:
    speed limits), the PM torque, brake and engine-path torque free; 5 controls per interval. In a locked gear
    the engine-path torque stays TG_MARGIN above the torque at which the engine's torque is zero (the fuel map's
    clamp), so that IPOPT's relaxed bounds never put an iterate on the flat side of that kink.
-4. clutch search (``clutch_search_passes``): the collocation method's step 5 on this integer problem: flips of
-   the clutch priced by the integer solution's multipliers, taken in order of saving per unit SOC change inside a
-   trust radius on their summed SOC change, each move checked by an integer re-solve; a cheaper one is kept and
-   re-priced.
+4. clutch search (``clutch_search_passes``): the search of :mod:`hhv_nlp.ocp.clutch_search` (the collocation
+   method's step 5) on this integer problem: flips of the clutch priced by the integer solution's multipliers,
+   taken in order of saving per unit SOC change inside a trust radius on their summed SOC change, each move
+   checked by an integer re-solve (its guess: the flipped intervals at their priced strokes and PM torques); one
+   that saves is kept and re-priced. Every integer solve stopped at its iteration limit counts if its last iterate
+   is feasible (:func:`hhv_nlp.ocp.ipopt.run_ipopt`; noted).
 
 Both NLPs are posed through :mod:`hhv_nlp.ocp.separable`: the interval models are differentiated once and the
 whole problem's derivatives assembled, so posing an NLP takes under a second (the integer problem is posed
@@ -44,26 +47,21 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
-from hhv_nlp import interrupts
-from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import transmit
 from hhv_nlp.models.engine_path import best_gear
-from hhv_nlp.ocp.benchmark import (
-    FEASIBLE_AT_LIMIT,
+from hhv_nlp.ocp.clutch_search import ClutchMove, ClutchSearch, Priced, Resolved
+from hhv_nlp.ocp.ipopt import IpoptResult, SolverFailure
+from hhv_nlp.ocp.pm_problem import (
     KNM,
     P_APROP,
     P_FIDLE,
     P_TREQ,
     P_WPROP,
-    SUCCESS,
-    TRUST_GROWTH,
-    BenchmarkNLP,
-    BenchmarkSolution,
+    PowerManagementProblem,
     budget_choice,
-    trust_move,
 )
-from hhv_nlp.ocp.ipopt import SolverFailure, output
+from hhv_nlp.ocp.pm_solution import BenchmarkSolution, benchmark_solution
 from hhv_nlp.ocp.separable import build_separable, interval_derivatives
 
 NZ = 5
@@ -90,7 +88,7 @@ def lower_hull(t: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.asarray(hull, dtype=int)
 
 
-def engine_fuel_table(nlp: BenchmarkNLP, n_points: int) -> tuple[np.ndarray, np.ndarray]:
+def engine_fuel_table(nlp: PowerManagementProblem, n_points: int) -> tuple[np.ndarray, np.ndarray]:
     """(T_pm (N, n) [N m], fuel (N, n) [g]): per interval the cheapest fuel over the gears and the brake for a PM
     propshaft torque T_pm, on ``n_points`` torques between the PM's full pumping and motoring torque at the
     pressure limit, plus T_pm = 0; inf where no gear delivers the engine's share.
@@ -115,7 +113,7 @@ def engine_fuel_table(nlp: BenchmarkNLP, n_points: int) -> tuple[np.ndarray, np.
     return T, fuel
 
 
-def fuel_hull_rows(nlp: BenchmarkNLP, n_points: int):
+def fuel_hull_rows(nlp: PowerManagementProblem, n_points: int):
     """The hull of :func:`engine_fuel_table` as rows fuel_k >= a + b T_pm [g, kN m].
 
     Returns (interval of each row, a, b, lowest PM torque [kN m] at which some gear delivers the engine's share).
@@ -164,9 +162,12 @@ def segment_choice(H: np.ndarray, D: np.ndarray, edges: np.ndarray) -> tuple[np.
     return j, worst
 
 
-class EnvelopeNLP(BenchmarkNLP):
-    """The benchmark problem solved on the fuel envelope (module docstring). Shares the collocation method's data
-    and interval model (:class:`BenchmarkNLP`); its whole-cycle NLP is not built."""
+class EnvelopeNLP(PowerManagementProblem):
+    """The benchmark problem solved on the fuel envelope (module docstring); its data and the hydraulics of an
+    interval are the shared ones (:class:`~hhv_nlp.ocp.pm_problem.PowerManagementProblem`, whose constructor
+    parameters it takes)."""
+
+    label = "benchmark NLP (envelope)"
 
     def _build(self) -> None:
         N, nx = self.cycle.n_intervals, self.nx
@@ -213,27 +214,15 @@ class EnvelopeNLP(BenchmarkNLP):
         return ca.Function(f"gear{gear}", [s0, s1, z, q], [fuel, ca.vertcat(defect, balance, *ineq, *limits)])
 
     # ------------------------------------------------------------------ bounds and solves
-    def _solve_nlp(self, problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what: str, quiet: bool, max_iter: int):
-        """One IPOPT solve; returns (x, lam_g, cost, status, iterations, seconds, largest constraint or bound
-        violation of the returned point)."""
-        t0 = time.perf_counter()
-        solver = ca.nlpsol("envelope", "ipopt", problem.nlp, {**self.ipopt_settings(quiet, max_iter),
-                                                             **problem.derivatives})
+    def _solve(self, problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what: str, quiet: bool, max_iter: int,
+               feasible_at_limit: bool) -> IpoptResult:
+        """One IPOPT solve of a posed ``problem`` from (S0, Z0) clipped to the bounds
+        (:func:`~hhv_nlp.ocp.ipopt.run_ipopt`'s rule for an iterate at the limit)."""
+        solver = self.solver_factory("envelope", problem.nlp, {**self.ipopt_settings(quiet, max_iter),
+                                                               **problem.derivatives})
         lbx, ubx = self.join(lbS, lbZ), self.join(ubS, ubZ)
-        if not quiet:
-            print(f"  benchmark NLP (envelope): {what}")
-        with output(quiet):
-            sol = solver(x0=np.clip(self.join(S0, Z0), lbx, ubx), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
-                         p=self.soc_final)
-        interrupts.check()  # CasADi reports a Ctrl-C inside IPOPT as a failed solve
-        stats = solver.stats()
-        status, it = stats.get("return_status", "unknown"), int(stats.get("iter_count", 0))
-        t = time.perf_counter() - t0
-        if not quiet:
-            print(f"  benchmark NLP (envelope): {what}: cost {float(sol['f']):.3f} g, {status}, {it} iterations, "
-                  f"{t:.1f} s")
-        return (np.asarray(sol["x"]).ravel(), np.asarray(sol["lam_g"]).ravel(), float(sol["f"]), status, it, t,
-                self._violation(sol, lbx, ubx, lbg, ubg))
+        return self._ipopt(solver, what, quiet, max_iter, feasible_at_limit, x0=np.clip(self.join(S0, Z0), lbx, ubx),
+                           lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=self.soc_final)
 
     def relaxed_problem(self):
         """(problem, bounds (lbS, ubS, lbZ, ubZ), lbg, ubg, first guess (S0, Z0)) of step 1."""
@@ -305,22 +294,20 @@ class EnvelopeNLP(BenchmarkNLP):
         Z[I_B] = np.where(self.moving, Z[I_TG] - share, 0.0)
         return S, Z
 
-    def _integer(self, gears, engaged, S0, Z0, what: str, quiet: bool, max_iter: int):
+    def _integer(self, gears, engaged, S0, Z0, what: str, quiet: bool, max_iter: int) -> dict:
         """Integer solve with ``gears`` and ``engaged`` fixed; returns a dict of the solution (or of the failure:
         ``ok`` False). An iterate at the iteration limit that meets every constraint to FEASIBLE_AT_LIMIT is a
         feasible integer solution, not yet optimal for its pattern: it counts (``ok``, noted)."""
         problem, (lbS, ubS, lbZ, ubZ), lbg, ubg = self.integer_problem(gears, engaged)
-        x, lam, cost, status, it, _, viol = self._solve_nlp(problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what,
-                                                            quiet, max_iter)
-        at_limit = status == "Maximum_Iterations_Exceeded" and viol <= FEASIBLE_AT_LIMIT
+        result = self._solve(problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what, quiet, max_iter, True)
+        x, lam = result.x, np.asarray(result.sol["lam_g"]).ravel()
         N, nc = self.cycle.n_intervals, problem.n_constraints
         S, Z = self.split(x)
-        return {"ok": status in SUCCESS or at_limit, "status": status, "what": what,
-                "limit_note": (f"{what}: IPOPT {status}; its last iterate (constraint violation {viol:.1e}) was used"
-                               if at_limit else None), "cost": cost, "S": S, "Z": Z, "gears": gears.copy(),
-                "engaged": (engaged * (self.ratio > 0)).astype(float),
-                "lam": lam[: nc * N].reshape(N, nc).T[: self.nx], "fuel": np.asarray(problem.terms(x)).ravel(),
-                "iterations": it}
+        return {"ok": result.used, "status": result.status, "what": what, "cost": result.cost, "S": S, "Z": Z,
+                "gears": gears.copy(), "engaged": (engaged * (self.ratio > 0)).astype(float),
+                "lam": lam[: nc * N].reshape(N, nc).T[: self.nx], "lam_g": lam,
+                "fuel": np.asarray(problem.terms(x)).ravel(), "iterations": int(result.stats.get("iter_count", 0)),
+                "x": x}
 
     # ------------------------------------------------------------------ the method
     def solve(self, quiet: bool = True, x0=None) -> BenchmarkSolution:
@@ -334,11 +321,12 @@ class EnvelopeNLP(BenchmarkNLP):
         self.build_seconds += t_start - t_build
         # the solve time is the wall time from here: the IPOPT solves and the pricing, rounding and posing of
         # every integer problem between them
-        x, lam, relaxed_cost, status, it_relaxed, _, _ = self._solve_nlp(
-            problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, "relaxed (fuel envelope, clutch relaxed)", quiet,
-            self.options.max_iter)
-        if status not in SUCCESS:
-            raise SolverFailure("benchmark NLP (envelope, relaxed)", status, it_relaxed)
+        relaxed = self._solve(problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, "relaxed (fuel envelope, clutch relaxed)",
+                              quiet, self.options.max_iter, False)
+        if not relaxed.used:
+            raise relaxed.failure("benchmark NLP (envelope, relaxed)")
+        x, lam, relaxed_cost = relaxed.x, np.asarray(relaxed.sol["lam_g"]).ravel(), relaxed.cost
+        it_relaxed = int(relaxed.stats.get("iter_count", 0))
         S, Z = self.split(x)
         nc = problem.n_constraints
         relaxed_fuel = float(np.sum(Z[R_F]))
@@ -354,24 +342,19 @@ class EnvelopeNLP(BenchmarkNLP):
             if best["ok"]:
                 break
             if budget != budgets[-1]:
-                self.notes.append(f"{best['what']}: IPOPT {best['status']}; the cycle rounding was solved instead")
+                self.note(f"{best['what']}: IPOPT {best['status']}; the cycle rounding was solved instead", quiet)
         if not best["ok"]:
             raise SolverFailure("benchmark NLP (envelope, integer)", best["status"], best["iterations"])
-        if best["limit_note"]:
-            self.notes.append(best["limit_note"])
-        best, n_it = self._clutch_search(best, quiet)
-        iterations += n_it
+        if self.options.clutch_search_passes > 0:
+            best, n_it, _ = self._clutch_search(best, quiet)
+            iterations += n_it
         t_solve = time.perf_counter() - t_start
-        ad = self.truck.accumulator
         S, Z = best["S"], best["Z"]
-        v = acc.specific_volume_from_soc(ad, S[0])
-        T_gas = np.asarray(self._gas_temperature(v, S[1] if self.nx == 2 else None), float)
-        return BenchmarkSolution(soc=S[0], v=v, T_gas=T_gas, T_pm=Z[U_TPM] * KNM, x=Z[U_XP] - Z[U_XM],
-                                 engaged=best["engaged"], gear=np.where(self.moving, best["gears"], 0),
-                                 fuel_g=best["fuel"], total_cost=best["cost"], relaxed_cost=relaxed_cost,
-                                 relaxed_fuel_g=relaxed_fuel, rounding_passes=1, iterations=iterations,
-                                 build_seconds=self.build_seconds, solve_seconds=t_solve, status=best["status"],
-                                 notes=tuple(self.notes))
+        return benchmark_solution(self, S, T_pm=Z[U_TPM] * KNM, x=Z[U_XP] - Z[U_XM], engaged=best["engaged"],
+                                  gear=np.where(self.moving, best["gears"], 0), fuel_g=best["fuel"],
+                                  total_cost=best["cost"], relaxed_cost=relaxed_cost, relaxed_fuel_g=relaxed_fuel,
+                                  rounding_passes=1, iterations=iterations, solve_seconds=t_solve,
+                                  status=best["status"], decision=best["x"], multipliers=best["lam_g"])
 
     def _rounded(self, S, H, strokes, gears_c, D, budget: str, quiet: bool) -> dict:
         """Step 2 with the stored-energy budget held per ``budget`` (braking | cycle), then the integer solve."""
@@ -397,53 +380,27 @@ class EnvelopeNLP(BenchmarkNLP):
         return np.where(self.ratio > 0, np.asarray(T_pm).ravel(), 0.0)
 
     def _clutch_search(self, best: dict, quiet: bool):
-        """Step 4: returns (best, iterations)."""
-        o, N = self.options, self.cycle.n_intervals
-        rows = np.arange(N)
-        trust, barred, accepted = o.clutch_search_trust, set(), 0
-        iterations = 0
-        max_iter = o.clutch_search_max_iter or o.max_iter
-        flip = None
-        for n in range(1, o.clutch_search_passes + 1):
-            if flip is None:  # priced again only after a move is accepted
-                S, Z, engaged = best["S"], best["Z"], best["engaged"]
-                own = Z[U_XP] - Z[U_XM]
-                H, strokes, gears_c, D = self.priced_alternatives(S, best["lam"], own)
-                now = np.where(engaged > 0.5, H.shape[1] - 1, 0)
-                j = np.argmin(H, axis=1)
-                with np.errstate(invalid="ignore"):  # inf - inf where nothing is possible: no gain (nan)
-                    gain = H[rows, now] - H[rows, j]
-                dsoc = np.abs(D[rows, j] - D[rows, now])
-                flip = ((j > 0) != (engaged > 0.5)) & (gain > 1e-9) & ~(self.needs_pm > 0)
-            idx = np.array([k for k in np.nonzero(flip)[0] if k not in barred], dtype=int)
-            if len(idx) == 0:
-                break
-            idx = idx[np.argsort(-gain[idx] / np.maximum(dsoc[idx], 1e-9))]
-            top = idx[trust_move(dsoc[idx], trust)]
-            gears, engaged_new = best["gears"].copy(), best["engaged"].copy()
-            engaged_new[top] = 1.0 - engaged_new[top]
-            gears[top] = gears_c[top, j[top]]
-            chosen = np.where(engaged_new > 0, own, 0.0)
-            chosen[top] = strokes[top, j[top]]
-            T_pm = best["Z"][U_TPM] * KNM
-            T_pm[top] = self._candidate_torques(S, chosen, engaged_new)[top]
-            what = (f"clutch search {n}: {len(top)} of {len(idx)} priced flips (saving {gain[top].sum():.2f} g, "
-                    f"SOC change {dsoc[top].sum():.3f})")
-            cand = self._integer(gears, engaged_new, *self._integer_guess(S, chosen, T_pm), what, quiet, max_iter)
-            iterations += cand["iterations"]
-            if not cand["ok"]:
-                self.notes.append(f"{what}: IPOPT {cand['status']} (move not taken)")
-            if cand["ok"] and cand["cost"] < best["cost"]:
-                if cand["limit_note"]:
-                    self.notes.append(cand["limit_note"])
-                if best["cost"] - cand["cost"] >= 0.5 * gain[top].sum():
-                    trust = min(2.0 * trust, TRUST_GROWTH * o.clutch_search_trust)
-                best, accepted, flip = cand, accepted + 1, None
-                continue
-            if len(top) == 1:
-                barred.add(int(top[0]))
-            else:
-                trust /= 2.0
-        if not quiet:
-            print(f"  benchmark NLP (envelope): clutch search: {accepted} moves accepted, cost {best['cost']:.3f} g")
-        return best, iterations
+        """Step 4: the shared clutch search (:mod:`hhv_nlp.ocp.clutch_search`) with this method's pricing and
+        integer re-solve. Returns (best, iterations, seconds)."""
+        max_iter = self.options.clutch_search_max_iter or self.options.max_iter
+
+        def price(b: dict) -> Priced:
+            H, strokes, gears, D = self.priced_alternatives(b["S"], b["lam"], b["Z"][U_XP] - b["Z"][U_XM])
+            return Priced(H, strokes, gears, D, b["engaged"], b["gears"])
+
+        def resolve(b: dict, move: ClutchMove, priced: Priced) -> Resolved:
+            # the guess: the flipped intervals at their priced strokes and PM torques, the others as they are
+            top, j, S = move.flipped, move.columns, b["S"]
+            chosen = np.where(move.engaged > 0, b["Z"][U_XP] - b["Z"][U_XM], 0.0)
+            chosen[top] = priced.strokes[top, j[top]]
+            T_pm = b["Z"][U_TPM] * KNM
+            T_pm[top] = self._candidate_torques(S, chosen, move.engaged)[top]
+            cand = self._integer(move.gears, move.engaged, *self._integer_guess(S, chosen, T_pm), move.what, quiet,
+                                 max_iter)
+            # the method's solve time is its wall time, so a re-solve's seconds are not summed
+            return Resolved(cand if cand["ok"] else None, cand["iterations"], 0.0,
+                            None if cand["ok"] else cand["status"])
+
+        search = ClutchSearch(self.options, self.needs_pm, price, resolve, lambda b: b["cost"],
+                              lambda text: self.note(text, quiet), self.report(quiet))
+        return search.run(best)

@@ -1,7 +1,10 @@
-"""IPOPT through CasADi: options, progress output, and status handling.
+"""IPOPT through CasADi: options, progress output, status handling and the one solve wrapper.
 
 A solve that does not end in success raises :class:`SolverFailure` carrying IPOPT's status and what it means,
-so no caller ever reports a number from a failed solve.
+so no caller ever reports a number from a failed solve. :func:`run_ipopt` is the one place where an
+``nlpsol`` solve is run, checked for an interrupt, its constraint violation measured and the one rule for
+"feasible at the iteration limit" applied (:data:`FEASIBLE_AT_LIMIT`); both power-management methods solve
+through it.
 """
 
 from __future__ import annotations
@@ -10,8 +13,12 @@ import contextlib
 import os
 import sys
 import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from hhv_nlp import interrupts
 
@@ -44,6 +51,10 @@ STATUS_MEANING = {
                           "report them anyway",
 }
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+AT_LIMIT = "Maximum_Iterations_Exceeded"
+# a solve stopped at its iteration limit whose last iterate violates no constraint or bound by more than this is a
+# feasible point (not certified optimal); callers that allow it (feasible_at_limit) use it
+FEASIBLE_AT_LIMIT = 1e-6
 
 
 class SolverFailure(RuntimeError):
@@ -68,6 +79,109 @@ def ipopt_options(quiet: bool, max_iter: int = 3000, tol: float = 1e-8, extra: d
     if extra:
         opts.update({k if k.startswith("ipopt.") else f"ipopt.{k}": v for k, v in extra.items()})
     return opts
+
+
+# builds an IPOPT instance: (name, problem dict of ca.nlpsol, options) -> a callable solver with .stats()
+SolverFactory = Callable[[str, dict, dict], Callable]
+
+
+def nlpsol_ipopt(name: str, nlp: dict, options: dict):
+    """The default :data:`SolverFactory`: CasADi's IPOPT interface."""
+    return ca.nlpsol(name, "ipopt", nlp, options)
+
+
+@dataclass(frozen=True)
+class SolveRecord:
+    """What one IPOPT solve left in a trace (:func:`run_ipopt`'s ``on_solve``)."""
+
+    what: str  # the caller's description of the solve
+    status: str  # IPOPT's return status
+    iterations: int
+    seconds: float
+    cost: float  # objective at the returned point
+    violation: float  # largest constraint or bound violation at the returned point
+    used: bool  # the returned point counts: success, or feasible at the iteration limit where allowed
+    iteration_limit: int | None  # the instance's max_iter, when the caller gave it
+    feasible_at_limit: bool  # whether a feasible iterate at the limit was allowed to count
+
+
+@dataclass
+class IpoptResult:
+    """One solve's outcome: ``sol`` (x, f, g, lam_g, ... as CasADi returns them), IPOPT's ``stats``, its wall
+    time, the violation at the returned point, and whether that point counts (``used``)."""
+
+    what: str
+    sol: dict
+    stats: dict
+    seconds: float
+    violation: float
+    used: bool
+
+    @property
+    def status(self) -> str:
+        return self.stats.get("return_status", "unknown")
+
+    @property
+    def at_limit(self) -> bool:
+        """Used although IPOPT stopped at its iteration limit (a feasible, not certified optimal, iterate)."""
+        return self.used and self.status not in SUCCESS
+
+    @property
+    def x(self) -> np.ndarray:
+        return np.asarray(self.sol["x"]).ravel()
+
+    @property
+    def cost(self) -> float:
+        return float(self.sol["f"])
+
+    def limit_note(self) -> str | None:
+        """The note a caller records when it uses an iterate at the limit (None otherwise)."""
+        if not self.at_limit:
+            return None
+        return (f"{self.what}: IPOPT {self.status}; its last iterate (constraint violation {self.violation:.1e}) "
+                "was used")
+
+    def failure(self, context: str) -> SolverFailure:
+        """The exception for a solve that does not count, named by ``context``."""
+        return SolverFailure(context, self.status, self.stats.get("iter_count"))
+
+
+def constraint_violation(sol: dict, lbx, ubx, lbg, ubg) -> float:
+    """Largest violation of a constraint (``lbg`` <= g <= ``ubg``) or bound (``lbx`` <= x <= ``ubx``) at a
+    solver's returned point ``sol``."""
+    g, x = np.asarray(sol["g"]).ravel(), np.asarray(sol["x"]).ravel()
+    return float(max(np.max(np.maximum(lbg - g, 0.0), initial=0.0), np.max(np.maximum(g - ubg, 0.0), initial=0.0),
+                     np.max(np.maximum(lbx - x, 0.0), initial=0.0), np.max(np.maximum(x - ubx, 0.0), initial=0.0)))
+
+
+def run_ipopt(solver, what: str, quiet: bool, *, x0, lbx, ubx, lbg, ubg, p, label: str = "IPOPT",
+              feasible_at_limit: bool = False, iteration_limit: int | None = None,
+              on_solve: Callable[[SolveRecord], None] | None = None) -> IpoptResult:
+    """One solve of an ``nlpsol`` instance ``solver`` from ``x0`` within the bounds, and the one rule for what it
+    returned: the point counts (``used``) if IPOPT succeeded, or, with ``feasible_at_limit``, if it stopped at its
+    iteration limit with a last iterate that meets every constraint and bound to FEASIBLE_AT_LIMIT. A Ctrl-C or
+    SIGTERM during the solve raises here (CasADi reports it as a failed solve). Never raises for a failed solve:
+    the caller decides (:meth:`IpoptResult.failure`). ``on_solve`` is given a :class:`SolveRecord` of every solve
+    (a trace for tests and diagnostics); ``label`` prefixes the printed progress lines."""
+    if not quiet:
+        print(f"  {label}: {what}")
+    t0 = time.perf_counter()
+    with output(quiet):
+        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p)
+    interrupts.check()  # CasADi reports a Ctrl-C inside IPOPT as a failed solve
+    stats = dict(solver.stats())
+    status = stats.get("return_status", "unknown")
+    viol = constraint_violation(sol, lbx, ubx, lbg, ubg)
+    used = status in SUCCESS or (feasible_at_limit and status == AT_LIMIT and viol <= FEASIBLE_AT_LIMIT)
+    result = IpoptResult(what, sol, stats, time.perf_counter() - t0, viol, used)
+    iterations = int(stats.get("iter_count") or 0)
+    if on_solve is not None:
+        on_solve(SolveRecord(what, status, iterations, result.seconds, result.cost, viol, used, iteration_limit,
+                             feasible_at_limit))
+    if not quiet:
+        print(f"  {label}: {what}: cost {result.cost:.3f} g, {status}, {iterations} iterations, "
+              f"{result.seconds:.1f} s")
+    return result
 
 
 def solve_opti(opti: ca.Opti, what: str, quiet: bool = True, max_iter: int = 3000, tol: float = 1e-8,

@@ -46,8 +46,9 @@ def read_warm_start(folder: str | Path, n_intervals: int, thermal: bool) -> pd.D
 
 @dataclass(frozen=True)
 class BenchmarkOptions:
-    # collocation (this module) | envelope (hhv_nlp/ocp/envelope.py: the relaxation on the engine-path fuel
-    # envelope, rounding at its prices, integer solves with 5 controls per interval, and the clutch search)
+    # collocation (hhv_nlp/ocp/collocation.py) | envelope (hhv_nlp/ocp/envelope.py: the relaxation on the
+    # engine-path fuel envelope, rounding at its prices, integer solves with 5 controls per interval, and the
+    # clutch search)
     method: str = "collocation"
     envelope_torque_points: int = 161  # envelope: PM torques of the engine-path fuel table per interval
     # envelope: the rounding holds the relaxation's stored-energy use per braking-to-braking segment (braking) or

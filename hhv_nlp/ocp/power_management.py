@@ -2,7 +2,10 @@
 
 The two methods solve the same problem (the DP's, as an NLP): ``collocation`` (:class:`BenchmarkNLP`, relaxed
 gears and clutch, continuation, rounding and searches) and ``envelope`` (:class:`EnvelopeNLP`, the relaxation on
-each interval's engine-path fuel envelope, rounding and one integer solve).
+each interval's engine-path fuel envelope, rounding, one integer solve and the clutch search). Both share
+:class:`~hhv_nlp.ocp.pm_problem.PowerManagementProblem` (data, hydraulics, pricing), one IPOPT wrapper
+(:func:`hhv_nlp.ocp.ipopt.run_ipopt`), one clutch search (:mod:`hhv_nlp.ocp.clutch_search`) and return a
+:class:`~hhv_nlp.ocp.pm_solution.BenchmarkSolution`.
 """
 
 from __future__ import annotations
@@ -13,15 +16,17 @@ import numpy as np
 
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.models.powertrain import Truck
-from hhv_nlp.ocp.benchmark import BenchmarkNLP, BenchmarkOptions, BenchmarkSolution
+from hhv_nlp.ocp.collocation import BenchmarkNLP
 from hhv_nlp.ocp.envelope import EnvelopeNLP
+from hhv_nlp.ocp.pm_options import BenchmarkOptions
+from hhv_nlp.ocp.pm_solution import BenchmarkSolution
 from hhv_nlp.pm_results import power_management_results
 
 
 def solve_benchmark(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initial: float = 0.5,
                     soc_final: float | None = None, options: BenchmarkOptions | None = None,
                     quiet: bool = True, gas_temperature_initial_k: float | None = None) -> BenchmarkSolution:
-    """Build and solve the benchmark NLP by ``options.method``: collocation (:mod:`hhv_nlp.ocp.benchmark`) or
+    """Build and solve the benchmark NLP by ``options.method``: collocation (:mod:`hhv_nlp.ocp.collocation`) or
     envelope (:mod:`hhv_nlp.ocp.envelope`); ``options`` None: the defaults."""
     options = BenchmarkOptions() if options is None else options
     if options.method == "envelope":

@@ -96,7 +96,7 @@ def _results_folder(spec: str, key: str, other: str, base: Path, cycle: Cycle, f
 
 def run(problem, quiet: bool = True):
     from hhv_nlp.models.powertrain import build_truck
-    from hhv_nlp.ocp.benchmark import BenchmarkOptions
+    from hhv_nlp.ocp.pm_options import BenchmarkOptions
     from hhv_nlp.ocp.power_management import benchmark_results, solve_benchmark
     from hhv_nlp.plots import hybrid_figures
 
