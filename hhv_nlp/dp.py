@@ -165,6 +165,8 @@ class DPSolution:
     seconds: float
     T_gas: np.ndarray | None = None  # (N+1,) gas temperature (thermal: the second state)
     temperature_clamps: int = 0  # thermal: backward-pass transitions whose temperature left the grid (clamped)
+    # thermal: forward-pass steps into a grid cell the feasibility boundary crosses (_interp2_finite)
+    boundary_steps: int = 0
 
 
 def torque_grids(truck: Truck, cycle: Cycle, n_u: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -338,7 +340,8 @@ def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, probl
                  "window": options.window,
                  **({"temperature_points": options.temperature_points,
                      "temperature_range_k": list(temperature_range(truck)),
-                     "temperature_clamps": sol.temperature_clamps} if fidelity == "thermal" else {})},
+                     "temperature_clamps": sol.temperature_clamps,
+                     "boundary_steps": sol.boundary_steps} if fidelity == "thermal" else {})},
         "solver": {"name": "dynamic programming", "status": "ok", "iterations": cycle.n_intervals,
                    "build_seconds": build_seconds, "solve_seconds": sol.seconds},
     }
@@ -379,9 +382,25 @@ def _transition_thermal(truck: Truck, v0, T0, x, ratio: float, w_pm: float, dt: 
     return v1, T1, transmit(T_sh, ratio, truck.pm.box_efficiency)
 
 
-def _interp2_finite(sq: np.ndarray, Tq: np.ndarray, soc_g: np.ndarray, T_g: np.ndarray, J: np.ndarray) -> np.ndarray:
-    """Bilinear interpolation of J (n_s, n_T) at (sq, Tq); inf where a neighbour with weight > 0 is inf or the SOC
-    is off the grid (temperatures are clamped to the grid by the caller)."""
+# Cost added for each step whose next state interpolates between a feasible and an infeasible grid node [g]: far
+# above any fuel, so such a step is taken only where no other reaches a finite cost (see _interp2_finite).
+BOUNDARY_COST = 1e9
+
+
+def _interp2_finite(sq: np.ndarray, Tq: np.ndarray, soc_g: np.ndarray, T_g: np.ndarray, J: np.ndarray,
+                    boundary: list | None = None) -> np.ndarray:
+    """Bilinear interpolation of J (n_s, n_T) at (sq, Tq); inf where the SOC is off the grid or every neighbour
+    with weight > 0 is inf (temperatures are clamped to the grid by the caller).
+
+    Where some neighbours are inf (or hold a boundary cost themselves) and others finite, the query lies in a grid
+    cell the feasibility boundary crosses: its value is the finite neighbours' interpolation (weights
+    renormalised) plus BOUNDARY_COST. Marking
+    such cells inf instead lets the feasible set shrink by a cell at every stage where the boundary is active
+    (on the 101 x 21 grid the gas-temperature direction empties within five stages of a launch the PM must
+    help), so a feasible cycle would be reported infeasible. With the cost, such a step is taken only where no
+    other step reaches a finite cost: where a path avoiding those cells exists the DP is unchanged, otherwise it
+    takes as few boundary cells as it can. The transitions themselves stay exact, so the forward pass's trajectory
+    is feasible either way. ``boundary``: a list to which the mask of queries in such cells is appended."""
     out = np.full(sq.shape, np.inf)
     inside = np.isfinite(sq) & (sq >= soc_g[0] - 1e-12) & (sq <= soc_g[-1] + 1e-12)
     s = np.clip(sq[inside], soc_g[0], soc_g[-1])
@@ -391,15 +410,26 @@ def _interp2_finite(sq: np.ndarray, Tq: np.ndarray, soc_g: np.ndarray, T_g: np.n
     a = (s - soc_g[i]) / (soc_g[i + 1] - soc_g[i])
     b = (T - T_g[j]) / (T_g[j + 1] - T_g[j])
     val = np.zeros(len(s))
+    w_finite = np.zeros(len(s))
     bad = np.zeros(len(s), dtype=bool)
     for di, wi in ((0, 1 - a), (1, a)):
         for dj, wj in ((0, 1 - b), (1, b)):
             w = wi * wj
             Jn = J[i + di, j + dj]
             use = w > 1e-12
-            bad |= use & ~np.isfinite(Jn)
-            val += np.where(use & np.isfinite(Jn), w * np.where(np.isfinite(Jn), Jn, 0.0), 0.0)
-    out[inside] = np.where(bad, np.inf, val)
+            finite = np.isfinite(Jn)
+            # a node whose value holds a boundary cost counts as infeasible here too: so a state keeps exactly the
+            # value the plain rule gives it wherever that is finite (induction over the stages)
+            bad |= use & ~(Jn < BOUNDARY_COST)
+            val += np.where(use & finite, w * np.where(finite, Jn, 0.0), 0.0)
+            w_finite += np.where(use & finite, w, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mixed = val / w_finite + BOUNDARY_COST
+    out[inside] = np.where(~bad, val, np.where(w_finite > 0.0, mixed, np.inf))
+    if boundary is not None:
+        cell = np.zeros(sq.shape, dtype=bool)
+        cell[inside] = bad & (w_finite > 0.0)
+        boundary.append(cell)
     return out
 
 
@@ -422,8 +452,9 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
     terminal = _terminal_cost(options, soc_f)
     clamps = 0
 
-    def step_costs(k, v0, T0, J_next):
-        """(costs (states, strokes), next v, next T, PM torque, strokes) at interval k."""
+    def step_costs(k, v0, T0, J_next, boundary=None):
+        """(costs (states, strokes), next v, next T, PM torque, strokes) at interval k; ``boundary``: list that
+        receives the mask of next states in a boundary cell (:func:`_interp2_finite`)."""
         nonlocal clamps
         active = ratio[k] > 0 and np.any(grid[k] != 0)
         if active:
@@ -439,7 +470,8 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
         p1 = gas.pressure(T1, np.clip(v1, 1e-6, None))
         ok = np.isfinite(v1) & (p1 <= truck.max_pressure_pa)
         clamps += int(np.sum(ok & ((T1 < T_g[0]) | (T1 > T_g[-1]))))
-        Jn = _interp2_finite(np.where(ok, soc1, np.nan).ravel(), T1.ravel(), soc_g, T_g, J_next).reshape(soc1.shape)
+        Jn = _interp2_finite(np.where(ok, soc1, np.nan).ravel(), T1.ravel(), soc_g, T_g, J_next,
+                             boundary).reshape(soc1.shape)
         return f + Jn, v1, T1, T, xs
 
     J = np.empty((N + 1, options.soc_points, options.temperature_points))
@@ -461,9 +493,12 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
     v[0], Tg[0] = acc.specific_volume_from_soc(ad, soc_initial), T_start
     T_pm, xs_out, gears, fuel_k = np.zeros(N), np.zeros(N), np.zeros(N, dtype=int), np.zeros(N)
     backward_clamps = clamps
+    boundary_steps = 0
     for k in range(N):
-        C, v1, T1, T, xs = step_costs(k, np.array([v[k]]), np.array([Tg[k]]), J[k + 1])
+        cells: list = []
+        C, v1, T1, T, xs = step_costs(k, np.array([v[k]]), np.array([Tg[k]]), J[k + 1], cells)
         j = int(np.argmin(C[0]))
+        boundary_steps += int(cells[0].ravel()[j])
         if not np.isfinite(C[0, j]):
             from hhv_nlp.ocp.ipopt import SolverFailure
 
@@ -473,4 +508,6 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
         fuel_k[k] = float(_interp_finite(np.array([T_pm[k]]), grid[k], fuel[k])[0])
     soc = acc.soc_from_specific_volume(ad, v)
     total = float(fuel_k.sum() + terminal(np.array([soc[-1]]))[0])
-    return DPSolution(soc, v, T_pm, xs_out, gears, fuel_k, J0, total, time.perf_counter() - t0, Tg, backward_clamps)
+    # with boundary cells on the way J0 holds their BOUNDARY_COST: no estimate of the fuel then
+    return DPSolution(soc, v, T_pm, xs_out, gears, fuel_k, J0 if J0 < BOUNDARY_COST else float("nan"), total,
+                      time.perf_counter() - t0, Tg, backward_clamps, boundary_steps)

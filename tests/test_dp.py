@@ -175,3 +175,51 @@ def test_pressure_limit_as_a_volume_bound(truck, fidelity):
     assert p(v_lim * (1 - 1e-4)) > p_lim > p(v_lim * (1 + 1e-4))
     assert D._volume_at_pressure(truck, fidelity, T_table, 1.01 * p(0.98 * v_full)) == 0.0
     assert D._volume_at_pressure(truck, fidelity, T_table, 0.99 * p(v_empty)) == np.inf  # below the precharge
+
+
+def test_boundary_cells_of_the_thermal_interpolation_by_hand():
+    """Bilinear interpolation of the thermal DP's cost-to-go: plain where every neighbour in use is feasible; in a
+    cell the feasibility boundary crosses, the feasible neighbours' interpolation (weights renormalised) plus
+    BOUNDARY_COST; inf where no neighbour in use is feasible."""
+    soc_g, T_g = np.array([0.0, 1.0]), np.array([300.0, 310.0])
+    M = D.BOUNDARY_COST
+    plain = np.array([[1.0, 2.0], [3.0, 4.0]])
+    q = D._interp2_finite(np.array([0.25]), np.array([305.0]), soc_g, T_g, plain)
+    assert q[0] == pytest.approx(0.75 * 0.5 * 1 + 0.75 * 0.5 * 2 + 0.25 * 0.5 * 3 + 0.25 * 0.5 * 4)
+    cut = np.array([[1.0, np.inf], [3.0, 4.0]])
+    cells = []
+    q = D._interp2_finite(np.array([0.5, 0.0, 0.5]), np.array([305.0, 300.0, 310.0]), soc_g, T_g, cut, cells)
+    assert q[0] == pytest.approx((1.0 + 3.0 + 4.0) / 3.0 + M)  # the middle: three of four neighbours feasible
+    assert q[1] == 1.0  # on a feasible node: the inf neighbour has no weight
+    assert q[2] == pytest.approx(4.0 + M)  # on the edge between the inf node and a feasible one
+    assert cells[0].tolist() == [True, False, True]
+    # a neighbour that holds a boundary cost itself marks a boundary cell: the cost is added on top of the
+    # interpolation, so no state whose plain value is finite ever takes such a step
+    held = np.array([[1.0, 5.0 + M], [3.0, 4.0]])
+    q = D._interp2_finite(np.array([0.5]), np.array([305.0]), soc_g, T_g, held)[0]
+    assert q == pytest.approx((1.0 + 5.0 + M + 3.0 + 4.0) / 4.0 + M)
+    assert np.isinf(D._interp2_finite(np.array([0.5]), np.array([305.0]), soc_g, T_g, np.full((2, 2), np.inf))[0])
+
+
+@pytest.mark.slow
+def test_thermal_dp_crosses_boundary_cells_where_the_plain_rule_finds_nothing(truck):
+    """The first 100 s of the New York bus cycle: launches the engine cannot make alone. Marking every cell the
+    feasibility boundary crosses infeasible, the 101 x 21 grid's feasible set empties within a few stages of
+    such a launch (infeasible_terminal_condition on a cycle the truck can follow). With the boundary cost the
+    DP returns a trajectory through the fewest such cells: its steps obey the model's transitions from the
+    reported strokes, SOC stays within [0, 1] and the gas within the pressure limit."""
+    c = load_cycle("new_york_bus").window(0.0, 100.0)
+    opts = D.DPOptions(soc_points=101, temperature_points=21)
+    sol = D.solve_dp(truck, c, "thermal", 0.5, 0.5, opts)
+    assert sol.boundary_steps > 0
+    assert np.isnan(sol.cost_to_go0)  # the backward value holds boundary costs: no fuel estimate
+    assert np.all((sol.soc >= 0.0) & (sol.soc <= 1.0)) and abs(sol.soc[-1] - 0.5) < 0.05
+    _, ratio, w_pm, _, _, _ = D.stage_tables(truck, c, opts)
+    for k in range(c.n_intervals):
+        v1, T1, _ = D._transition_thermal(truck, np.array([sol.v[k]]), np.array([sol.T_gas[k]]),
+                                          np.array([sol.x[k]]), ratio[k], w_pm[k], c.dt[k],
+                                          opts.fixed_point_iterations)
+        assert v1[0] == pytest.approx(sol.v[k + 1], rel=1e-12) and T1[0] == pytest.approx(sol.T_gas[k + 1], rel=1e-12)
+    from hhv_nlp.models import gas
+
+    assert np.all(gas.pressure(sol.T_gas, sol.v) <= truck.max_pressure_pa * (1 + 1e-9))
