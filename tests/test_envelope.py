@@ -9,7 +9,7 @@ from solution_checks import assert_integer_solution
 
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.dp import DPOptions, solve_dp
-from hhv_nlp.models.engine_path import best_gear, engine_points_all_gears
+from hhv_nlp.models.engine_path import best_gear, engine_points_all_gears, strongest_gear
 from hhv_nlp.ocp.envelope import (
     I_TG,
     TG_MARGIN,
@@ -175,7 +175,8 @@ def test_a_search_move_at_its_iteration_limit_counts_only_when_feasible(truck, l
     """Every search re-solve is reported as stopped at its iteration limit with the given constraint violation:
     a feasible one is a valid integer solution and is taken when cheaper (noted); an infeasible one never."""
     calls = []  # the relaxed and the first integer solve as they are, every later one at its limit
-    nlp = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, ENVELOPE,
+    options = BenchmarkOptions(method="envelope", clutch_search_passes=16, envelope_smoothing=())
+    nlp = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, options,
                       solver_factory=reporting(calls, 3, "Maximum_Iterations_Exceeded", violation))
     sol = nlp.solve()
     first = calls[1]
@@ -237,25 +238,77 @@ def test_segment_choice_holds_every_segments_budget_where_one_multiplier_does_no
 
 
 @pytest.mark.slow
-def test_braking_rounding_falls_back_to_the_cycle_rounding_when_its_integer_solve_fails(truck, launch_cycle):
-    """The first integer solve (the braking rounding's) is reported failed: the cycle rounding is solved instead,
-    noted, and the result is that of envelope_rounding: cycle."""
-    options = BenchmarkOptions(method="envelope", clutch_search_passes=0)
-    built, trace = [], []
+def failing_instance(n: int):
+    """A solver factory whose ``n``-th instance (one per solve, 1-based) reports Infeasible_Problem_Detected."""
+    built = []
 
-    def first_integer_fails(name, nlp, opts):  # one instance per solve: the second is the first integer solve
+    def factory(name, nlp, opts):
         built.append(name)
         solver = nlpsol_ipopt(name, nlp, opts)
-        return Reported(solver, [], 1, "Infeasible_Problem_Detected") if len(built) == 2 else solver
+        return Reported(solver, [], 1, "Infeasible_Problem_Detected") if len(built) == n else solver
 
-    nlp = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, options, solver_factory=first_integer_fails,
+    return factory
+
+
+def test_continuation_steps_are_capped_and_the_rounding_uses_the_last(truck, launch_cycle):
+    """Step 2: one solve per eps of envelope_smoothing after the relaxed one, each stopped at
+    envelope_smoothing_max_iter; the integer solve rounds the last step's solution."""
+    trace = []
+    options = BenchmarkOptions(method="envelope", clutch_search_passes=0, envelope_smoothing_max_iter=25)
+    sol = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, options, on_solve=trace.append).solve()
+    assert [r.what for r in trace[1:3]] == ["clutch continuation at eps = 0.3", "clutch continuation at eps = 0.1"]
+    assert all(r.iterations <= 25 and r.iteration_limit == 25 for r in trace[1:3])
+    assert len(trace) == 4 and "rounding of the continuation at eps = 0.1 per braking" in trace[3].what
+    assert trace[3].used and not sol.notes
+
+
+def test_failed_integer_solve_of_the_continuation_falls_back_to_the_relaxed_rounding(truck, launch_cycle):
+    """The integer solve of the continuation's rounding (the fourth solve) is reported failed: the rounding of the
+    relaxed solution is solved instead, noted, and the result is that of envelope_smoothing: () (no
+    continuation)."""
+    trace = []
+    options = BenchmarkOptions(method="envelope", clutch_search_passes=0)
+    sol = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, options, solver_factory=failing_instance(4),
+                      on_solve=trace.append).solve()
+    assert len(trace) == 5 and not trace[3].used and trace[4].used
+    assert any("continuation at eps = 0.1 per braking" in n and "rounding of the relaxed solution was solved" in n
+               for n in sol.notes)
+    plain = solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3,
+                            BenchmarkOptions(method="envelope", clutch_search_passes=0, envelope_smoothing=()))
+    assert sol.total_cost == pytest.approx(plain.total_cost, rel=1e-9)
+
+
+def test_braking_rounding_falls_back_to_the_cycle_rounding_when_its_integer_solve_fails(truck, launch_cycle):
+    """Without the continuation, the first integer solve (the braking rounding's) is reported failed: the cycle
+    rounding is solved instead, noted, and the result is that of envelope_rounding: cycle."""
+    options = BenchmarkOptions(method="envelope", clutch_search_passes=0, envelope_smoothing=())
+    trace = []
+    nlp = EnvelopeNLP(truck, launch_cycle, "adiabatic", 0.3, 0.3, options, solver_factory=failing_instance(2),
                       on_solve=trace.append)
     sol = nlp.solve()
     assert len(trace) == 3 and trace[1].status == "Infeasible_Problem_Detected" and not trace[1].used
-    assert any("rounding per braking" in n and "the cycle rounding was solved instead" in n for n in sol.notes)
+    assert any("per braking" in n and "the cycle rounding was solved instead" in n for n in sol.notes)
     cycle = solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3,
-                            BenchmarkOptions(method="envelope", clutch_search_passes=0, envelope_rounding="cycle"))
+                            BenchmarkOptions(method="envelope", clutch_search_passes=0, envelope_smoothing=(),
+                                             envelope_rounding="cycle"))
     assert sol.total_cost == pytest.approx(cycle.total_cost, rel=1e-9)
+
+
+def test_strongest_gear_is_the_largest_full_load_margin_within_the_speed_limits(truck):
+    """By enumeration over the gears: where the PM's help falls short of a launch the engine cannot make alone,
+    the rounding puts the interval in the gear that comes closest to delivering the rest."""
+    v, a = np.array([1.0, 3.0, 6.0, 12.0]), np.array([1.2, 0.8, 0.5, 0.2])
+    T = np.array([2500.0, 4000.0, 3000.0, 9000.0])
+    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, v, a, T)
+    got = strongest_gear(truck, v, a, T)
+    dl, eng = truck.driveline, truck.engine
+    for k in range(len(v)):
+        margins = {}
+        for g in range(1, dl.n_gears + 1):
+            locked = g not in dl.converter_gears
+            if w_e[g - 1, k] <= eng.high_idle_speed_rad_s and (not locked or w_in[g - 1, k] >= eng.idle_speed_rad_s):
+                margins[g] = T_max[g - 1, k] - T_e[g - 1, k]
+        assert got[k] == max(margins, key=margins.get)
 
 
 def test_integer_problem_keeps_the_engine_torque_above_the_maps_clamp(truck, fmtv_cycle):

@@ -47,3 +47,15 @@ def best_gear(truck: Truck, v_mean: np.ndarray, accel: np.ndarray, T_prop: np.nd
     f[ok] = truck.engine.fuel_rate(w_e[ok], T_e[ok], truck.engine_scale)
     best = np.argmin(f, axis=0)
     return f[best, np.arange(f.shape[1])], best + 1
+    f[ok] = truck.engine.fuel_rate(w_e[ok], T_e[ok], truck.engine_scale)
+    best = np.argmin(f, axis=0)
+    return f[best, np.arange(f.shape[1])], best + 1
+
+
+def strongest_gear(truck: Truck, v_mean: np.ndarray, accel: np.ndarray, T_prop: np.ndarray) -> np.ndarray:
+    """Gear 1..n (N,) within its speed limits with the largest full-load margin T_max - T_e for propshaft torque
+    ``T_prop``: where no gear can deliver, the one that comes closest (the first gear where none is within its
+    speed limits)."""
+    w_e, T_e, T_max, w_in = engine_points_all_gears(truck, v_mean, accel, T_prop)
+    speed_ok = gear_feasibility(truck, w_e, np.full_like(T_e, -np.inf), T_max, w_in)
+    return np.argmax(np.where(speed_ok, T_max - T_e, -np.inf), axis=0) + 1

@@ -49,15 +49,16 @@ import scipy.sparse as sps
 
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import transmit
-from hhv_nlp.models.engine_path import best_gear
+from hhv_nlp.models.engine_path import best_gear, strongest_gear
 from hhv_nlp.ocp.clutch_search import ClutchMove, ClutchSearch, Priced, Resolved
-from hhv_nlp.ocp.ipopt import IpoptResult, SolverFailure
+from hhv_nlp.ocp.ipopt import SUCCESS, IpoptResult, SolverFailure
 from hhv_nlp.ocp.pm_problem import (
     KNM,
     P_APROP,
     P_FIDLE,
     P_TREQ,
     P_WPROP,
+    STROKE_CANDIDATES,
     PowerManagementProblem,
     budget_choice,
 )
@@ -71,6 +72,9 @@ R_E, R_F = 3, 4  # relaxed: clutch in [0, 1], fuel of the interval [g] (epigraph
 I_B, I_TG = 3, 4  # integer: friction brake, engine-path propshaft torque [kN m]
 TORQUE_LIMIT = 20.0  # bound on the torques [kN m], as in the collocation method
 TG_MARGIN = 1e-6  # [kN m] above the locked gears' lowest engine-path torque (integer_problem)
+# an integer solve stops here (it converges in 50-150 iterations; one in a few dozen cycles wanders for thousands);
+# its last iterate counts when it meets every constraint (a feasible integer solution, noted)
+INTEGER_MAX_ITER = 1000
 
 
 def lower_hull(t: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -174,6 +178,8 @@ class EnvelopeNLP(PowerManagementProblem):
         self.nz = NZ
         self._hull = fuel_hull_rows(self, self.options.envelope_torque_points)
         self._relaxed_model = interval_derivatives(self._relaxed_interval(), nx, NZ, 4)
+        self._smoothed_model = (interval_derivatives(self._smoothed_interval(), nx, NZ, 5)
+                                if self.options.envelope_smoothing else None)
         self._integer_models = {g: interval_derivatives(self._integer_interval(g), nx, NZ, 9)
                                 for g in range(self.G + 1)}
         self._terminal = (nx * N, KNM * self.options.alpha_kg) if self.options.terminal == "penalty" else None
@@ -195,6 +201,16 @@ class EnvelopeNLP(PowerManagementProblem):
         defect, ineq = self._hydraulics(s0, s1, xp, xm, e, T_pm, q[0], q[1], q[2])
         return ca.Function("relaxed", [s0, s1, z, q], [z[R_F], ca.vertcat(defect, *ineq, xp + xm - e)])
 
+    def _smoothed_interval(self) -> ca.Function:
+        """The relaxed interval model with the continuation's losses (step 2): weighted by |x| / (|x| + eps), eps
+        the data q[4], instead of by the clutch variable, whose row becomes |x| <= 1 (the R_E column unused)."""
+        nx = self.nx
+        s0, s1, z, q = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx), ca.SX.sym("z", NZ), ca.SX.sym("q", 5)
+        xp, xm, T_pm = z[U_XP], z[U_XM], z[U_TPM]
+        e = (xp + xm) / (xp + xm + q[4])
+        defect, ineq = self._hydraulics(s0, s1, xp, xm, e, T_pm, q[0], q[1], q[2])
+        return ca.Function("smoothed", [s0, s1, z, q], [z[R_F], ca.vertcat(defect, *ineq, xp + xm - 1.0)])
+
     def _integer_interval(self, gear: int) -> ca.Function:
         """Interval model in ``gear`` (0: stopped, idle fuel); the clutch is data (q[8])."""
         truck, dl, eng, nx = self.truck, self.truck.driveline, self.truck.engine, self.nx
@@ -215,17 +231,19 @@ class EnvelopeNLP(PowerManagementProblem):
 
     # ------------------------------------------------------------------ bounds and solves
     def _solve(self, problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what: str, quiet: bool, max_iter: int,
-               feasible_at_limit: bool) -> IpoptResult:
+               feasible_at_limit: bool, extra: dict | None = None) -> IpoptResult:
         """One IPOPT solve of a posed ``problem`` from (S0, Z0) clipped to the bounds
-        (:func:`~hhv_nlp.ocp.ipopt.run_ipopt`'s rule for an iterate at the limit)."""
+        (:func:`~hhv_nlp.ocp.ipopt.run_ipopt`'s rule for an iterate at the limit); ``extra``: further IPOPT
+        options."""
         solver = self.solver_factory("envelope", problem.nlp, {**self.ipopt_settings(quiet, max_iter),
-                                                               **problem.derivatives})
+                                                               **(extra or {}), **problem.derivatives})
         lbx, ubx = self.join(lbS, lbZ), self.join(ubS, ubZ)
         return self._ipopt(solver, what, quiet, max_iter, feasible_at_limit, x0=np.clip(self.join(S0, Z0), lbx, ubx),
                            lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=self.soc_final)
 
-    def relaxed_problem(self):
-        """(problem, bounds (lbS, ubS, lbZ, ubZ), lbg, ubg, first guess (S0, Z0)) of step 1."""
+    def relaxed_problem(self, eps: float | None = None):
+        """(problem, bounds (lbS, ubS, lbZ, ubZ), lbg, ubg, first guess (S0, Z0)) of step 1; with ``eps`` the
+        continuation's problem of step 2 (losses weighted by |x| / (|x| + eps), the clutch column fixed at 0)."""
         N, nx = self.cycle.n_intervals, self.nx
         rows_k, a, b, t_min = self._hull
         nS = nx * (N + 1)
@@ -235,7 +253,10 @@ class EnvelopeNLP(PowerManagementProblem):
                                                                        nS + NZ * rows_k + R_F]))),
                            shape=(m, nS + NZ * N))
         Q = np.vstack([self.w_pm, self.cycle.dt, self.ratio, self.moving])
-        problem = build_separable(nx, NZ, [(self._relaxed_model, np.arange(N))], Q, A, self._terminal)
+        model = self._relaxed_model
+        if eps is not None:
+            Q, model = np.vstack([Q, np.full(N, eps)]), self._smoothed_model
+        problem = build_separable(nx, NZ, [(model, np.arange(N))], Q, A, self._terminal)
         nc = problem.n_constraints
         lbg = np.concatenate([np.tile(np.r_[np.zeros(nx), np.full(nc - nx, -np.inf)], N), np.full(m, -np.inf)])
         ubg = np.concatenate([np.zeros(nc * N), -a])
@@ -243,7 +264,7 @@ class EnvelopeNLP(PowerManagementProblem):
         on = self.ratio > 0
         lbZ, ubZ = np.zeros((NZ, N)), np.zeros((NZ, N))
         ubZ[U_XP] = ubZ[U_XM] = np.where(on, np.inf, 0.0)  # x+ + x- <= e <= 1 bounds them
-        ubZ[R_E] = on
+        ubZ[R_E] = on if eps is None else 0.0
         lbZ[U_TPM] = np.where(on, np.maximum(t_min, -TORQUE_LIMIT), 0.0)
         ubZ[U_TPM] = np.where(on, TORQUE_LIMIT, 0.0)
         idle = self.P[P_FIDLE] * self.cycle.dt
@@ -314,7 +335,6 @@ class EnvelopeNLP(PowerManagementProblem):
         """Steps 1-4 of the module docstring. Raises SolverFailure with IPOPT's status when the relaxed solve or
         the first integer solve fails; a failed search move is recorded in ``notes``."""
         self.notes, self.failed_seconds = [], 0.0
-        N = self.cycle.n_intervals
         t_build = time.perf_counter()
         problem, (lbS, ubS, lbZ, ubZ), lbg, ubg, (S0, Z0) = self.relaxed_problem()
         t_start = time.perf_counter()
@@ -325,24 +345,42 @@ class EnvelopeNLP(PowerManagementProblem):
                               quiet, self.options.max_iter, False)
         if not relaxed.used:
             raise relaxed.failure("benchmark NLP (envelope, relaxed)")
-        x, lam, relaxed_cost = relaxed.x, np.asarray(relaxed.sol["lam_g"]).ravel(), relaxed.cost
-        it_relaxed = int(relaxed.stats.get("iter_count", 0))
+        x, relaxed_cost = relaxed.x, relaxed.cost
+        iterations = int(relaxed.stats.get("iter_count", 0))
         S, Z = self.split(x)
-        nc = problem.n_constraints
         relaxed_fuel = float(np.sum(Z[R_F]))
-        H, strokes, gears_c, D = self.priced_alternatives(S, lam[: nc * N].reshape(N, nc).T[: self.nx],
-                                                          Z[U_XP] - Z[U_XM])
-        H, strokes, gears_c, D = H[:, :-1], strokes[:, :-1], gears_c[:, :-1], D[:, :-1]  # the relaxed own stroke
-        H = np.where(np.arange(H.shape[1])[None, :] == 0, np.where(self.needs_pm[:, None] > 0, np.inf, H), H)
-        iterations = it_relaxed
-        budgets = ["braking", "cycle"] if self.options.envelope_rounding == "braking" else ["cycle"]
-        for budget in budgets:
-            best = self._rounded(S, H, strokes, gears_c, D, budget, quiet)
-            iterations += best["iterations"]
+        # the points whose prices the rounding may use, best first: the last continuation step, then the relaxed
+        # solution (a rounding whose integer solve fails falls back to the next)
+        starts = [("relaxed solution", S, self._defect_multipliers(relaxed, problem), Z[U_XP] - Z[U_XM])]
+        for eps in self.options.envelope_smoothing:
+            step, n_it = self._continuation_step(eps, x, quiet)
+            iterations += n_it
+            if step is None:
+                break
+            x = step[1].x
+            S_s, Z_s = self.split(x)
+            starts[:-1] = [(f"continuation at eps = {eps:g}", S_s, self._defect_multipliers(step[1], step[0]),
+                            Z_s[U_XP] - Z_s[U_XM])]
+        for n, (start, S_r, lam_r, own) in enumerate(starts):
+            H, strokes, gears_c, D = self.priced_alternatives(S_r, lam_r, own)
+            H, strokes, gears_c, D = H[:, :-1], strokes[:, :-1], gears_c[:, :-1], D[:, :-1]  # the own stroke
+            H = np.where(np.arange(H.shape[1])[None, :] == 0, np.where(self.needs_pm[:, None] > 0, np.inf, H), H)
+            last = n == len(starts) - 1
+            # a continuation step is rounded per braking event; the relaxed solution, last, as the option says,
+            # with the cycle rounding after a failed braking rounding
+            budgets = (["braking"] if not last else ["braking", "cycle"] if self.options.envelope_rounding == "braking"
+                       else ["cycle"])
+            for budget in budgets:
+                best = self._rounded(S_r, H, strokes, gears_c, D, budget, start, quiet)
+                iterations += best["iterations"]
+                if best["ok"]:
+                    break
+                then = ("the cycle rounding was solved instead" if budget != budgets[-1] else
+                        "the rounding of the relaxed solution was solved instead" if not last else None)
+                if then:
+                    self.note(f"{best['what']}: IPOPT {best['status']}; {then}", quiet)
             if best["ok"]:
                 break
-            if budget != budgets[-1]:
-                self.note(f"{best['what']}: IPOPT {best['status']}; the cycle rounding was solved instead", quiet)
         if not best["ok"]:
             raise SolverFailure("benchmark NLP (envelope, integer)", best["status"], best["iterations"])
         if self.options.clutch_search_passes > 0:
@@ -356,21 +394,57 @@ class EnvelopeNLP(PowerManagementProblem):
                                   rounding_passes=1, iterations=iterations, solve_seconds=t_solve,
                                   status=best["status"], decision=best["x"], multipliers=best["lam_g"])
 
-    def _rounded(self, S, H, strokes, gears_c, D, budget: str, quiet: bool) -> dict:
-        """Step 2 with the stored-energy budget held per ``budget`` (braking | cycle), then the integer solve."""
+    def _defect_multipliers(self, result: IpoptResult, problem) -> np.ndarray:
+        """(nx, N) multipliers of the defect rows of a solve of ``problem``."""
+        N, nc = self.cycle.n_intervals, problem.n_constraints
+        return np.asarray(result.sol["lam_g"]).ravel()[: nc * N].reshape(N, nc).T[: self.nx]
+
+    def _continuation_step(self, eps: float, x: np.ndarray, quiet: bool):
+        """Step 2 at ``eps`` from ``x`` (the relaxed problem's layout). Returns ((problem, result), iterations),
+        or (None, iterations) when IPOPT fails (noted; the rounding then uses the last step solved). The step only
+        prepares the rounding's prices: it stops after ``envelope_smoothing_max_iter`` iterations and its last
+        iterate is used."""
+        problem, (lbS, ubS, lbZ, ubZ), lbg, ubg, _ = self.relaxed_problem(eps)
+        S0, Z0 = self.split(x)
+        Z0 = Z0.copy()
+        Z0[R_E] = 0.0
+        # the concave loss weight gives the barrier problem negative curvature at thin strokes: the adaptive
+        # barrier update converges in 40-110 iterations where the monotone one takes 300-800 (NYCC, the duty cycle)
+        result = self._solve(problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, f"clutch continuation at eps = {eps:g}",
+                             quiet, min(self.options.envelope_smoothing_max_iter, self.options.max_iter), False,
+                             {"ipopt.mu_strategy": "adaptive"})
+        n_it = int(result.stats.get("iter_count", 0))
+        if result.status in SUCCESS or result.status == "Maximum_Iterations_Exceeded":
+            return (problem, result), n_it
+        self.note(f"clutch continuation at eps = {eps:g}: IPOPT {result.status}; rounding from the last step", quiet)
+        return None, n_it
+
+    def _rounded(self, S, H, strokes, gears_c, D, budget: str, start: str, quiet: bool) -> dict:
+        """Step 3 at the prices of ``start`` with the stored-energy budget held per ``budget`` (braking | cycle),
+        then the integer solve."""
         N = self.cycle.n_intervals
-        # the relaxed solution's SOC defects are zero: the choice should spend what the relaxation spends
+        # the priced solution's SOC defects are zero: the choice should spend what it spends
         edges = braking_segments(self.T_req) if budget == "braking" else np.array([0, N])
         j, miss = segment_choice(H, D, edges)
+        # an interval the engine alone cannot drive stays engaged even where the prices find no engaged
+        # alternative feasible at the held states (its row all inf, where the choice falls on column 0): full
+        # motoring stroke (the last grid column) in the gear with the most torque to spare, which the integer
+        # solve then adjusts (storing more before it where the pressure falls short)
+        stuck = (self.needs_pm > 0) & (j == 0)
+        j = np.where(stuck, STROKE_CANDIDATES, j)
         rows = np.arange(N)
         gears, engaged = gears_c[rows, j], (j > 0).astype(float)
         T_pm = self._candidate_torques(S, strokes[rows, j], engaged)
-        what = f"integer (gears and clutch fixed; rounding per {budget})"
+        if stuck.any():
+            c = self.cycle
+            gears[stuck] = strongest_gear(self.truck, c.v_mean[stuck], c.accel[stuck],
+                                          self.T_req[stuck] - T_pm[stuck])
+        what = f"integer (gears and clutch fixed; rounding of the {start} per {budget})"
         if not quiet:
-            print(f"  benchmark NLP (envelope): rounding at the relaxed prices, SOC budget per {budget} "
+            print(f"  benchmark NLP (envelope): rounding at the prices of the {start}, SOC budget per {budget} "
                   f"({len(edges) - 1} segments): {int(engaged.sum())} intervals engaged, largest miss {miss:.4f}")
         return self._integer(gears, engaged, *self._integer_guess(S, strokes[rows, j], T_pm), what, quiet,
-                             self.options.max_iter)
+                             min(self.options.max_iter, INTEGER_MAX_ITER))
 
     def _candidate_torques(self, S: np.ndarray, strokes: np.ndarray, engaged: np.ndarray) -> np.ndarray:
         """PM propshaft torque [N m] of the chosen strokes at the held node states (the pricing's own value)."""

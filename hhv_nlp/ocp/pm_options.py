@@ -54,6 +54,11 @@ class BenchmarkOptions:
     # envelope: the rounding holds the relaxation's stored-energy use per braking-to-braking segment (braking) or
     # over the whole cycle (cycle)
     envelope_rounding: str = "braking"
+    # envelope: the clutch continuation between the relaxation and the rounding (losses weighted by
+    # |x| / (|x| + eps) for each eps in turn; empty: round the relaxed solution), each step capped at
+    # envelope_smoothing_max_iter iterations
+    envelope_smoothing: tuple[float, ...] = (0.3, 0.1)
+    envelope_smoothing_max_iter: int = 60
     transcription: str = "trapezoidal"  # trapezoidal | hermite_simpson
     terminal: str = "penalty"  # penalty | window
     alpha_kg: float = 50.0
