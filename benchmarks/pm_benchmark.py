@@ -7,11 +7,12 @@
     python benchmarks/pm_benchmark.py agreement --window-passes 30    # then the window search
     python benchmarks/pm_benchmark.py short       # DP vs NLP on the tests' 77 s cycle (seconds)
     python benchmarks/pm_benchmark.py dp          # full-cycle DP times and peak memory (one case per process)
-    python benchmarks/pm_benchmark.py integers --problem problems/nlp_benchmark.yaml --result results/dp_benchmark
+    python benchmarks/pm_benchmark.py integers --problem problems/nlp_benchmark_collocation.yaml \
+        --result results/dp_benchmark
                                                   # the NLP with another result's gears and clutch fixed
     python benchmarks/pm_benchmark.py dp-grids --full --cycles fmtv --fidelity adiabatic   # DP grid refinement
     python benchmarks/pm_benchmark.py build --problem problems/nlp_benchmark_thermal.yaml   # NLP build seconds
-    python benchmarks/pm_benchmark.py solve-time --problem problems/nlp_benchmark_envelope_thermal.yaml --repeat 5
+    python benchmarks/pm_benchmark.py solve-time --problem problems/nlp_benchmark_thermal.yaml --repeat 5
                                                   # hhv-nlp solve timed, one process per run
 
 Record the printed tables in docs/benchmark.md and docs/benchmarks.md with the date.
@@ -246,7 +247,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case", "dp-grids", "integers", "build",
                                            "window-margins", "solve-time"))
-    ap.add_argument("--problem", default="problems/nlp_benchmark.yaml",
+    ap.add_argument("--problem", default="problems/nlp_benchmark_collocation.yaml",
                     help="integers, build, solve-time: the NLP's problem file")
     ap.add_argument("--repeat", type=int, default=5, help="solve-time: runs, one process each")
     ap.add_argument("--result", default="results/dp_benchmark",
@@ -265,7 +266,7 @@ def main() -> None:
                     help="only these cycles of the window list, in this order")
     ap.add_argument("--full", action="store_true", help="whole cycles instead of their first 300 s")
     ap.add_argument("--acceptable-tol", type=float, default=None,
-                    help="IPOPT acceptable stop as in problems/nlp_benchmark.yaml (with 5000 iterations)")
+                    help="IPOPT acceptable stop as in problems/nlp_benchmark_collocation.yaml (with 5000 iterations)")
     ap.add_argument("--engine-map", choices=MAP_FITS, default="spline",
                     help="the engine map fit both solvers use (vehicle key engine.map_fit, docs/models.md)")
     ap.add_argument("--search-passes", type=int, default=BenchmarkOptions.clutch_search_passes,

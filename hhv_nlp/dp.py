@@ -61,17 +61,17 @@ class StageData:
     gear: np.ndarray  # (n_u,) best gear (0 when stopped)
 
 
-def _temperature(fidelity: str, truck: Truck, v: np.ndarray, T_table) -> np.ndarray:
+def gas_temperature_on_path(fidelity: str, truck: Truck, v: np.ndarray, T_table) -> np.ndarray:
     if fidelity == "isothermal":
         return np.full_like(v, truck.thermal.ambient_temperature_k)
     return np.interp(v, T_table[0], T_table[1])
 
 
 def _dp(truck: Truck, fidelity: str, T_table, v):
-    return truck.pressure_difference(v, _temperature(fidelity, truck, v, T_table))
+    return truck.pressure_difference(v, gas_temperature_on_path(fidelity, truck, v, T_table))
 
 
-def _volume_at_pressure(truck: Truck, fidelity: str, T_table, p_pa: float) -> float:
+def volume_at_pressure(truck: Truck, fidelity: str, T_table, p_pa: float) -> float:
     """Gas specific volume [m3/kg] where the pressure on the fidelity's path (isotherm or isentrope) is ``p_pa``;
     0 if the path stays below it over the accumulator's range, inf if it stays above (no state is allowed)."""
     from scipy.optimize import brentq
@@ -80,7 +80,7 @@ def _volume_at_pressure(truck: Truck, fidelity: str, T_table, p_pa: float) -> fl
     v_lo = 0.98 * v_full  # the isentrope table's lower end
 
     def excess(v):
-        return float(gas.pressure(_temperature(fidelity, truck, np.array([v]), T_table)[0], v)) - p_pa
+        return float(gas.pressure(gas_temperature_on_path(fidelity, truck, np.array([v]), T_table)[0], v)) - p_pa
 
     if excess(v_lo) <= 0:
         return 0.0
@@ -107,7 +107,7 @@ def _stage_engine_costs(truck: Truck, cycle: Cycle, k_slice: slice, T_pm_grid: n
     return fuel, gear, T_req
 
 
-def _transition(truck: Truck, fidelity: str, T_table, v0, x, ratio: float, w_pm: float, dt: float, iterations: int,
+def transition(truck: Truck, fidelity: str, T_table, v0, x, ratio: float, w_pm: float, dt: float, iterations: int,
                 dp0=None):
     """(next gas specific volume, PM propshaft torque) for stroke ``x`` from ``v0`` (broadcast arrays);
     ``dp0``: the pressure difference at ``v0`` if known."""
@@ -120,7 +120,7 @@ def _transition(truck: Truck, fidelity: str, T_table, v0, x, ratio: float, w_pm:
     v1 = v0 + dt * q0 / ad.gas_mass_kg
     dp1 = dp0
     for _ in range(iterations):
-        dp1 = truck.pressure_difference(v1, _temperature(fidelity, truck, np.clip(v1, 1e-6, None), T_table))
+        dp1 = truck.pressure_difference(v1, gas_temperature_on_path(fidelity, truck, np.clip(v1, 1e-6, None), T_table))
         q1 = pm.flow_out(truck.pm, D, xp, xm, w_pm, dp1, engaged)
         v1 = v0 + dt * 0.5 * (q0 + q1) / ad.gas_mass_kg
     T_sh = pm.shaft_torque(truck.pm, D, xp, xm, w_pm, 0.5 * (dp0 + dp1), engaged)
@@ -133,7 +133,7 @@ def _stroke_for_demand(truck: Truck, T_demand: float, ratio: float, w_pm: float,
     return pm.stroke_for_torque(truck.pm, truck.pm_displacement_m3, T_sh, w_pm, dp0)
 
 
-def _interp_finite(xq: np.ndarray, xg: np.ndarray, J: np.ndarray) -> np.ndarray:
+def interp_finite(xq: np.ndarray, xg: np.ndarray, J: np.ndarray) -> np.ndarray:
     """Linear interpolation of J on grid xg at xq; inf where a neighbour is inf or xq is off the grid."""
     out = np.full(xq.shape, np.inf)
     inside = (xq >= xg[0] - 1e-12) & (xq <= xg[-1] + 1e-12) & np.isfinite(xq)
@@ -165,7 +165,7 @@ class DPSolution:
     seconds: float
     T_gas: np.ndarray | None = None  # (N+1,) gas temperature (thermal: the second state)
     temperature_clamps: int = 0  # thermal: backward-pass transitions whose temperature left the grid (clamped)
-    # thermal: forward-pass steps into a grid cell the feasibility boundary crosses (_interp2_finite)
+    # thermal: forward-pass steps into a grid cell the feasibility boundary crosses (interp2_finite)
     boundary_steps: int = 0
 
 
@@ -257,7 +257,7 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
     terminal = _terminal_cost(options, soc_f)
     # Along an isotherm or the isentrope the gas pressure falls as the volume grows, so the pressure limit is a
     # lower bound on the specific volume: found once instead of evaluating the real-gas law at every transition.
-    v_limit = _volume_at_pressure(truck, fidelity, T_table, truck.max_pressure_pa)
+    v_limit = volume_at_pressure(truck, fidelity, T_table, truck.max_pressure_pa)
 
     dp_grid = _dp(truck, fidelity, T_table, v_g)  # the backward pass's states are always the grid
 
@@ -268,9 +268,9 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
             dp0 = _dp(truck, fidelity, T_table, v0) if dp0 is None else dp0
             x_dem = _stroke_for_demand(truck, T_req[k], ratio[k], w_pm[k], dp0)
             xs = np.concatenate([np.broadcast_to(x_grid[None, :], (len(v0), len(x_grid))), x_dem[:, None]], axis=1)
-            v1, T = _transition(truck, fidelity, T_table, v0[:, None], xs, ratio[k], w_pm[k], cycle.dt[k],
+            v1, T = transition(truck, fidelity, T_table, v0[:, None], xs, ratio[k], w_pm[k], cycle.dt[k],
                                 options.fixed_point_iterations, dp0[:, None])
-            f = _interp_finite(T.ravel(), grid[k], fuel[k]).reshape(T.shape)
+            f = interp_finite(T.ravel(), grid[k], fuel[k]).reshape(T.shape)
         else:  # stopped or PM declutched: only x = 0
             v1 = np.full((len(v0), 1), np.nan)
             v1[:, 0] = v0
@@ -279,7 +279,7 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
         soc1 = acc.soc_from_specific_volume(ad, v1)
         with np.errstate(invalid="ignore"):
             ok = np.isfinite(v1) & (v1 >= v_limit)
-        Jn = _interp_finite(np.where(ok, soc1, np.nan).ravel(), soc_g, J_next).reshape(soc1.shape)
+        Jn = interp_finite(np.where(ok, soc1, np.nan).ravel(), soc_g, J_next).reshape(soc1.shape)
         return f + Jn, v1, T, (xs if active else np.zeros_like(v1))
 
     J = np.empty((N + 1, options.soc_points))
@@ -291,7 +291,7 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
         interrupts.check()
         if not quiet and (N - k) % report == 0:
             print(f"  dp backward: stage {N - k}/{N}")
-    if not np.isfinite(_interp_finite(np.array([soc_initial]), soc_g, J[0])[0]):
+    if not np.isfinite(interp_finite(np.array([soc_initial]), soc_g, J[0])[0]):
         from hhv_nlp.ocp.ipopt import SolverFailure
 
         raise SolverFailure("dynamic programming", "infeasible_terminal_condition", solver="DP")
@@ -314,10 +314,10 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
         xs[k] = x_used[0, j] if C.shape[1] > 1 else 0.0
         jj = int(np.argmin(np.abs(grid[k] - T_pm[k])))
         gears[k] = gear[k, jj]
-        fuel_k[k] = float(_interp_finite(np.array([T_pm[k]]), grid[k], fuel[k])[0])
+        fuel_k[k] = float(interp_finite(np.array([T_pm[k]]), grid[k], fuel[k])[0])
     soc = acc.soc_from_specific_volume(ad, v)
     total = float(fuel_k.sum() + terminal(np.array([soc[-1]]))[0])
-    J0 = float(_interp_finite(np.array([soc_initial]), soc_g, J[0])[0])
+    J0 = float(interp_finite(np.array([soc_initial]), soc_g, J[0])[0])
     return DPSolution(soc, v, T_pm, xs, gears, fuel_k, J0, total, time.perf_counter() - t0)
 
 
@@ -365,7 +365,7 @@ def temperature_range(truck: Truck) -> tuple[float, float]:
     return T_amb - rise - 5.0, T_amb + rise + 5.0
 
 
-def _transition_thermal(truck: Truck, v0, T0, x, ratio: float, w_pm: float, dt: float, iterations: int):
+def transition_thermal(truck: Truck, v0, T0, x, ratio: float, w_pm: float, dt: float, iterations: int):
     """(next v, next T, PM propshaft torque): the trapezoidal rule on eqs. (1)-(2), stroke ``x`` held."""
     ad, th, D = truck.accumulator, truck.thermal, truck.pm_displacement_m3
     xp, xm = np.maximum(x, 0.0), np.maximum(-x, 0.0)
@@ -383,11 +383,11 @@ def _transition_thermal(truck: Truck, v0, T0, x, ratio: float, w_pm: float, dt: 
 
 
 # Cost added for each step whose next state interpolates between a feasible and an infeasible grid node [g]: far
-# above any fuel, so such a step is taken only where no other reaches a finite cost (see _interp2_finite).
+# above any fuel, so such a step is taken only where no other reaches a finite cost (see interp2_finite).
 BOUNDARY_COST = 1e9
 
 
-def _interp2_finite(sq: np.ndarray, Tq: np.ndarray, soc_g: np.ndarray, T_g: np.ndarray, J: np.ndarray,
+def interp2_finite(sq: np.ndarray, Tq: np.ndarray, soc_g: np.ndarray, T_g: np.ndarray, J: np.ndarray,
                     boundary: list | None = None) -> np.ndarray:
     """Bilinear interpolation of J (n_s, n_T) at (sq, Tq); inf where the SOC is off the grid or every neighbour
     with weight > 0 is inf (temperatures are clamped to the grid by the caller).
@@ -454,7 +454,7 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
 
     def step_costs(k, v0, T0, J_next, boundary=None):
         """(costs (states, strokes), next v, next T, PM torque, strokes) at interval k; ``boundary``: list that
-        receives the mask of next states in a boundary cell (:func:`_interp2_finite`)."""
+        receives the mask of next states in a boundary cell (:func:`interp2_finite`)."""
         nonlocal clamps
         active = ratio[k] > 0 and np.any(grid[k] != 0)
         if active:
@@ -462,15 +462,15 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
             xs = np.concatenate([np.broadcast_to(x_grid[None, :], (len(v0), len(x_grid))), x_dem[:, None]], axis=1)
         else:
             xs = np.zeros((len(v0), 1))
-        v1, T1, T = _transition_thermal(truck, v0[:, None], T0[:, None], xs, ratio[k], w_pm[k], cycle.dt[k],
+        v1, T1, T = transition_thermal(truck, v0[:, None], T0[:, None], xs, ratio[k], w_pm[k], cycle.dt[k],
                                         options.fixed_point_iterations)
-        f = (_interp_finite(T.ravel(), grid[k], fuel[k]).reshape(T.shape) if active
+        f = (interp_finite(T.ravel(), grid[k], fuel[k]).reshape(T.shape) if active
              else np.full(v1.shape, fuel[k, 0]))
         soc1 = acc.soc_from_specific_volume(ad, v1)
         p1 = gas.pressure(T1, np.clip(v1, 1e-6, None))
         ok = np.isfinite(v1) & (p1 <= truck.max_pressure_pa)
         clamps += int(np.sum(ok & ((T1 < T_g[0]) | (T1 > T_g[-1]))))
-        Jn = _interp2_finite(np.where(ok, soc1, np.nan).ravel(), T1.ravel(), soc_g, T_g, J_next,
+        Jn = interp2_finite(np.where(ok, soc1, np.nan).ravel(), T1.ravel(), soc_g, T_g, J_next,
                              boundary).reshape(soc1.shape)
         return f + Jn, v1, T1, T, xs
 
@@ -483,7 +483,7 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
         interrupts.check()
         if not quiet and (N - k) % report == 0:
             print(f"  dp backward (SOC x T {options.soc_points} x {options.temperature_points}): stage {N - k}/{N}")
-    J0 = float(_interp2_finite(np.array([soc_initial]), np.array([T_start]), soc_g, T_g, J[0])[0])
+    J0 = float(interp2_finite(np.array([soc_initial]), np.array([T_start]), soc_g, T_g, J[0])[0])
     if not np.isfinite(J0):
         from hhv_nlp.ocp.ipopt import SolverFailure
 
@@ -505,7 +505,7 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
             raise SolverFailure("dynamic programming (forward pass)", f"no_feasible_control_at_stage_{k}", solver="DP")
         v[k + 1], Tg[k + 1], T_pm[k], xs_out[k] = v1[0, j], T1[0, j], T[0, j], xs[0, j]
         gears[k] = gear[k, int(np.argmin(np.abs(grid[k] - T_pm[k])))]
-        fuel_k[k] = float(_interp_finite(np.array([T_pm[k]]), grid[k], fuel[k])[0])
+        fuel_k[k] = float(interp_finite(np.array([T_pm[k]]), grid[k], fuel[k])[0])
     soc = acc.soc_from_specific_volume(ad, v)
     total = float(fuel_k.sum() + terminal(np.array([soc[-1]]))[0])
     # with boundary cells on the way J0 holds their BOUNDARY_COST: no estimate of the fuel then

@@ -1,8 +1,8 @@
-# The optimal power-management benchmark as a direct-collocation NLP (paper §8, docs/collocation.md) at the Table 3
-# start-#1 design: the problem of problems/dp_benchmark.yaml (design, cycle, fidelity, SOC, terminal penalty),
-# with task benchmark instead of dp. Replace the cycle by any CSV file to pose the same problem to both.
-# The full 2140 s cycle takes about 1.5 h (measured run times in docs/benchmarks.md), so it has no stored result;
-# the 300 s part (nlp_benchmark_part.yaml) takes minutes.
+# The optimal power-management benchmark (paper §8) as an IPOPT NLP, by the default envelope method
+# (docs/envelope.md), at the Table 3 start-#1 design: the problem of problems/dp_benchmark.yaml (design, cycle,
+# fidelity, SOC, terminal penalty) with task benchmark instead of dp. Change the cycle (a packaged name or a CSV
+# file) and nothing else to pose the same problem on another cycle: on every whole followable cycle of the package
+# the result ends within 0.5 % (adiabatic) and 1 % (thermal) of that DP (docs/benchmark.md, "Every cycle").
 name: nlp_benchmark
 task: benchmark
 powertrain: hybrid
@@ -20,22 +20,5 @@ soc:
   initial: 0.5
   final: 0.5
 solver:
-  transcription: trapezoidal   # the DP's step rule; hermite_simpson for a 4th-order rule
-  terminal: penalty
+  terminal: penalty   # alpha (SOC_N - SOC_f)^2 added to the fuel, as the DP's
   alpha_kg: 50
-  # the full cycle converges slowly (docs/collocation.md): stop each solve at IPOPT's acceptable level once the
-  # objective changes by less than 1e-7 (relative) over 15 iterations, and allow 5000 iterations
-  acceptable_tol: 1.0e-2
-  acceptable_obj_change_tol: 1.0e-7
-  max_iter: 5000
-  # the clutch continuation stops where it still converges on the full cycle (eps = 0.03 ends at its iteration
-  # limit); the time goes into a longer costate-priced clutch search (docs/collocation.md)
-  clutch_smoothing: [0.3, 0.1]
-  clutch_search_passes: 30
-  # each search re-solve capped at 1000 iterations (its last iterate kept if feasible), then the window search:
-  # 30-interval windows whose clutch and strokes are re-chosen at the costate prices with the window's SOC use
-  # held (docs/collocation.md, "Window search"), each re-solved as its own NLP with 30 intervals either side
-  clutch_search_max_iter: 1000
-  window_search_passes: 100
-  window_search_length: 30
-  window_search_margin: 30

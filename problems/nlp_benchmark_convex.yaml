@@ -1,4 +1,4 @@
-# problems/nlp_benchmark.yaml with the engine map convex in torque (engine.map_fit: convex,
+# problems/nlp_benchmark_collocation.yaml with the engine map convex in torque (engine.map_fit: convex,
 # docs/models.md §2): the same problem for the DP and the NLP on that engine model (docs/benchmark.md,
 # "On the convex engine map"; docs/collocation.md). Only the name, the vehicle override and the warm start differ
 # from the data-map file: from the default start the full cycle's relaxed solve ends in Restoration_Failed after
@@ -22,6 +22,7 @@ soc:
   initial: 0.5
   final: 0.5
 solver:
+  method: collocation   # relaxed gears and clutch, continuation, rounding, searches (docs/collocation.md)
   transcription: trapezoidal   # the DP's step rule; hermite_simpson for a 4th-order rule
   terminal: penalty
   alpha_kg: 50

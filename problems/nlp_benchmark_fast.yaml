@@ -1,7 +1,7 @@
-# The benchmark NLP of problems/nlp_benchmark.yaml with faster settings (docs/collocation.md, "The faster
+# The benchmark NLP of problems/nlp_benchmark_collocation.yaml with faster settings (docs/collocation.md, "The faster
 # settings"): no clutch search and no solve with the gears relaxed before the rounding; the local window search
 # alone. On the FMTV duty cycle these settings take 44 min and end +0.42 % above the finest DP (those of
-# nlp_benchmark.yaml: about 1.5 h, +0.40 %), but on the whole NYCC cycle +0.90 % (against +0.47 %). Use it for
+# nlp_benchmark_collocation.yaml: about 1.5 h, +0.40 %), but on the whole NYCC cycle +0.90 % (against +0.47 %). Use it for
 # quick runs, not where the answer must be within 0.5 % on any cycle. No stored result (over 10 min).
 name: nlp_benchmark_fast
 task: benchmark
@@ -20,6 +20,7 @@ soc:
   initial: 0.5
   final: 0.5
 solver:
+  method: collocation   # relaxed gears and clutch, continuation, rounding, searches (docs/collocation.md)
   transcription: trapezoidal   # the DP's step rule; hermite_simpson for a 4th-order rule
   terminal: penalty
   alpha_kg: 50
@@ -28,7 +29,7 @@ solver:
   acceptable_tol: 1.0e-2
   acceptable_obj_change_tol: 1.0e-7
   max_iter: 5000
-  # the clutch continuation as in nlp_benchmark.yaml (it converges to eps = 0.1 on the duty cycle)
+  # the clutch continuation as in nlp_benchmark_collocation.yaml (it converges to eps = 0.1 on the duty cycle)
   clutch_smoothing: [0.3, 0.1]
   # the gears picked at the continuation's PM torque, without the solve with the clutch rounded and the gears
   # still relaxed in between

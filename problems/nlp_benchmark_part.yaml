@@ -1,4 +1,4 @@
-# The benchmark NLP of problems/nlp_benchmark.yaml on the first 300 s of the duty cycle (cycle_window_s): the same
+# The benchmark NLP of problems/nlp_benchmark_collocation.yaml on the first 300 s of the duty cycle (cycle_window_s): the same
 # problem as problems/dp_benchmark_part.yaml (docs/benchmark.md).
 name: nlp_benchmark_part
 task: benchmark
@@ -18,6 +18,7 @@ soc:
   initial: 0.5
   final: 0.5
 solver:
+  method: collocation   # relaxed gears and clutch, continuation, rounding, searches (docs/collocation.md)
   transcription: trapezoidal   # the DP's step rule; hermite_simpson for a 4th-order rule
   terminal: penalty
   alpha_kg: 50

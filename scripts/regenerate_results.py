@@ -11,8 +11,9 @@ line per item reports its wall time; a failed item does not stop the others, but
 failed in the same run is skipped. The exit code is 1 if any item failed or was skipped.
 
 Problem files whose solve takes longer than ten minutes (the collocation method on the whole duty cycle:
-``nlp_benchmark.yaml``, ``nlp_benchmark_thermal.yaml``, ``nlp_benchmark_fast.yaml``, ``nlp_benchmark_convex.yaml``)
-have no stored result and are not run here; their measured figures are in docs/benchmarks.md.
+``nlp_benchmark_collocation.yaml``, ``nlp_benchmark_collocation_thermal.yaml``, ``nlp_benchmark_fast.yaml``,
+``nlp_benchmark_convex.yaml``) have no stored result and are not run here; their measured figures are in
+docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -57,13 +58,13 @@ ITEMS: tuple[Item, ...] = (
     _solve("dp_benchmark"),
     _solve("dp_benchmark_convex"),
     _solve("dp_benchmark_thermal"),
-    _solve("nlp_benchmark_envelope"),
-    _solve("nlp_benchmark_envelope_thermal"),
+    _solve("nlp_benchmark"),
+    _solve("nlp_benchmark_thermal"),
     _solve("nlp_benchmark_part"),
     _compare("compare_dp_rules_conventional", "dp_benchmark", "baseline_rules", "conventional"),
     _compare("compare_dp_nlp_part", "dp_benchmark_part", "nlp_benchmark_part"),
-    _compare("compare_dp_envelope", "dp_benchmark", "nlp_benchmark_envelope"),
-    _compare("compare_dp_envelope_thermal", "dp_benchmark_thermal", "nlp_benchmark_envelope_thermal"),
+    _compare("compare_dp_nlp", "dp_benchmark", "nlp_benchmark"),
+    _compare("compare_dp_nlp_thermal", "dp_benchmark_thermal", "nlp_benchmark_thermal"),
 )
 
 

@@ -40,13 +40,11 @@ CASES = {
                        ["solver.method", "collocation, envelope"]),
     "envelope_with_warm_start": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  method: envelope\n"
                                  "  warm_start: rules\n", ["solver.warm_start", "not used by solver.method envelope"]),
-    "envelope_torque_points_too_few": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  method: envelope\n"
-                                       "  envelope_torque_points: 2\n", ["solver.envelope_torque_points"]),
-    "envelope_rounding_unknown": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  method: envelope\n"
-                                  "  envelope_rounding: weekly\n", ["solver.envelope_rounding", "braking, cycle"]),
-    "envelope_option_with_collocation": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
-                                         "  envelope_rounding: cycle\n",
-                                         ["solver.envelope_rounding", "used only by solver.method envelope"]),
+    "envelope_internal_setting": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  clutch_search_passes: 4\n",
+                                  ["solver.clutch_search_passes", "not used by solver.method envelope",
+                                   "internal", "expected only method, transcription"]),
+    "envelope_torque_points_gone": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  method: envelope\n"
+                                    "  envelope_torque_points: 2\n", ["unknown key 'solver.envelope_torque_points'"]),
     "rounding_gear_solve_not_bool": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
                                      "  rounding_gear_solve: maybe\n", ["solver.rounding_gear_solve"]),
     "clutch_search_moves_unknown": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n"
@@ -56,9 +54,11 @@ CASES = {
                                     ["solver.clutch_smoothing", "strictly decreasing"]),
     "clutch_smoothing_zero": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  clutch_smoothing: [0.3, 0]\n",
                               ["solver.clutch_smoothing[1]"]),
-    "warm_start_missing": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  warm_start: nowhere\n",
+    "warm_start_missing": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  method: collocation\n"
+                           "  warm_start: nowhere\n",
                            ["solver.warm_start", "none, rules or a results folder", "timeseries.csv"]),
-    "search_from_missing": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  search_from: nowhere\n",
+    "search_from_missing": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  method: collocation\n"
+                            "  search_from: nowhere\n",
                             ["solver.search_from", "none or a results folder", "timeseries.csv"]),
     "search_max_iter_zero": ("name: p\ntask: benchmark\npowertrain: hybrid\nsolver:\n  clutch_search_max_iter: 0\n",
                              ["solver.clutch_search_max_iter", ">= 1"]),

@@ -48,12 +48,12 @@ def brute_force(truck, cycle, opts, soc0, soc_f):
             if x == 0.0:
                 v1, T = v, 0.0
             else:
-                v1a, Ta = D._transition(truck, "isothermal", None, np.array([v]), np.array([x]), ratio[k], w_pm[k],
+                v1a, Ta = D.transition(truck, "isothermal", None, np.array([v]), np.array([x]), ratio[k], w_pm[k],
                                         cycle.dt[k], opts.fixed_point_iterations)
                 v1, T = float(v1a[0]), float(Ta[0])
             if not v_full <= v1 <= v_empty:
                 continue
-            f = float(D._interp_finite(np.array([T]), grid[k], fuel[k])[0])
+            f = float(D.interp_finite(np.array([T]), grid[k], fuel[k])[0])
             if np.isfinite(f):
                 rec(k + 1, v1, cost + f)
 
@@ -166,15 +166,15 @@ def test_pressure_limit_as_a_volume_bound(truck, fidelity):
     v_full, v_empty = acc.soc_bounds_volume(truck.accumulator)
 
     def p(v):
-        return float(gas.pressure(D._temperature(fidelity, truck, np.array([v]), T_table)[0], v))
+        return float(gas.pressure(D.gas_temperature_on_path(fidelity, truck, np.array([v]), T_table)[0], v))
 
     p_lim = p(0.5 * (v_full + v_empty))
-    v_lim = D._volume_at_pressure(truck, fidelity, T_table, p_lim)
+    v_lim = D.volume_at_pressure(truck, fidelity, T_table, p_lim)
     assert v_full < v_lim < v_empty
     assert p(v_lim) == pytest.approx(p_lim, rel=1e-9)
     assert p(v_lim * (1 - 1e-4)) > p_lim > p(v_lim * (1 + 1e-4))
-    assert D._volume_at_pressure(truck, fidelity, T_table, 1.01 * p(0.98 * v_full)) == 0.0
-    assert D._volume_at_pressure(truck, fidelity, T_table, 0.99 * p(v_empty)) == np.inf  # below the precharge
+    assert D.volume_at_pressure(truck, fidelity, T_table, 1.01 * p(0.98 * v_full)) == 0.0
+    assert D.volume_at_pressure(truck, fidelity, T_table, 0.99 * p(v_empty)) == np.inf  # below the precharge
 
 
 def test_boundary_cells_of_the_thermal_interpolation_by_hand():
@@ -184,11 +184,11 @@ def test_boundary_cells_of_the_thermal_interpolation_by_hand():
     soc_g, T_g = np.array([0.0, 1.0]), np.array([300.0, 310.0])
     M = D.BOUNDARY_COST
     plain = np.array([[1.0, 2.0], [3.0, 4.0]])
-    q = D._interp2_finite(np.array([0.25]), np.array([305.0]), soc_g, T_g, plain)
+    q = D.interp2_finite(np.array([0.25]), np.array([305.0]), soc_g, T_g, plain)
     assert q[0] == pytest.approx(0.75 * 0.5 * 1 + 0.75 * 0.5 * 2 + 0.25 * 0.5 * 3 + 0.25 * 0.5 * 4)
     cut = np.array([[1.0, np.inf], [3.0, 4.0]])
     cells = []
-    q = D._interp2_finite(np.array([0.5, 0.0, 0.5]), np.array([305.0, 300.0, 310.0]), soc_g, T_g, cut, cells)
+    q = D.interp2_finite(np.array([0.5, 0.0, 0.5]), np.array([305.0, 300.0, 310.0]), soc_g, T_g, cut, cells)
     assert q[0] == pytest.approx((1.0 + 3.0 + 4.0) / 3.0 + M)  # the middle: three of four neighbours feasible
     assert q[1] == 1.0  # on a feasible node: the inf neighbour has no weight
     assert q[2] == pytest.approx(4.0 + M)  # on the edge between the inf node and a feasible one
@@ -196,9 +196,9 @@ def test_boundary_cells_of_the_thermal_interpolation_by_hand():
     # a neighbour that holds a boundary cost itself marks a boundary cell: the cost is added on top of the
     # interpolation, so no state whose plain value is finite ever takes such a step
     held = np.array([[1.0, 5.0 + M], [3.0, 4.0]])
-    q = D._interp2_finite(np.array([0.5]), np.array([305.0]), soc_g, T_g, held)[0]
+    q = D.interp2_finite(np.array([0.5]), np.array([305.0]), soc_g, T_g, held)[0]
     assert q == pytest.approx((1.0 + 5.0 + M + 3.0 + 4.0) / 4.0 + M)
-    assert np.isinf(D._interp2_finite(np.array([0.5]), np.array([305.0]), soc_g, T_g, np.full((2, 2), np.inf))[0])
+    assert np.isinf(D.interp2_finite(np.array([0.5]), np.array([305.0]), soc_g, T_g, np.full((2, 2), np.inf))[0])
 
 
 @pytest.mark.slow
@@ -216,7 +216,7 @@ def test_thermal_dp_crosses_boundary_cells_where_the_plain_rule_finds_nothing(tr
     assert np.all((sol.soc >= 0.0) & (sol.soc <= 1.0)) and abs(sol.soc[-1] - 0.5) < 0.05
     _, ratio, w_pm, _, _, _ = D.stage_tables(truck, c, opts)
     for k in range(c.n_intervals):
-        v1, T1, _ = D._transition_thermal(truck, np.array([sol.v[k]]), np.array([sol.T_gas[k]]),
+        v1, T1, _ = D.transition_thermal(truck, np.array([sol.v[k]]), np.array([sol.T_gas[k]]),
                                           np.array([sol.x[k]]), ratio[k], w_pm[k], c.dt[k],
                                           opts.fixed_point_iterations)
         assert v1[0] == pytest.approx(sol.v[k + 1], rel=1e-12) and T1[0] == pytest.approx(sol.T_gas[k + 1], rel=1e-12)

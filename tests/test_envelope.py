@@ -142,11 +142,29 @@ def test_integer_fuel_is_the_engine_model_at_the_solutions_gear_and_torque(truck
 
 @pytest.mark.slow
 def test_thermal_envelope_and_thermal_dp_agree_on_a_short_cycle(truck, launch_cycle, thermal_dp_on_launches):
-    """The issue's thermal tolerance is 1 %."""
-    nlp = solve_benchmark(truck, launch_cycle, "thermal", 0.3, 0.3, ENVELOPE)
+    """The issue's thermal tolerance is 1 %. The gas temperature is the thermal model's along the NLP's own
+    trajectory: every step re-taken by the DP's transition (numpy, fixed-point trapezoidal rule) from the NLP's
+    node state and stroke lands on the NLP's next node, and x+ and x- are never both positive. (The two
+    trajectories themselves need not be close: on this cycle the NLP charges in other seconds than the DP, at the
+    same cost within 1 %, and its gas peaks up to 12 K apart from the DP's.)"""
+    from hhv_nlp.dp import DPOptions, stage_tables, transition_thermal
+
+    c = launch_cycle
+    nlp = solve_benchmark(truck, c, "thermal", 0.3, 0.3, ENVELOPE)
     dp = thermal_dp_on_launches
     assert abs(nlp.total_cost / dp.total_cost - 1.0) <= 0.01
-    assert np.max(np.abs(nlp.T_gas - dp.T_gas)) < 10.0
+    _, ratio, w_pm, _, _, _ = stage_tables(truck, c, DPOptions())
+    # one stroke per interval, as the DP's unit: never both parts of x = x+ - x- positive
+    N = c.n_intervals
+    Z = nlp.decision[2 * (N + 1):].reshape(N, -1).T
+    assert np.all(np.minimum(Z[0], Z[1]) <= 1e-7)
+    # the DP's transition engages the unit wherever x != 0: compare the intervals where that is the NLP's clutch
+    same_clutch = (nlp.x != 0) == (nlp.engaged > 0.5)
+    assert same_clutch.sum() >= 0.9 * c.n_intervals
+    for k in np.nonzero(same_clutch)[0]:
+        v1, T1, _ = transition_thermal(truck, nlp.v[k:k + 1], nlp.T_gas[k:k + 1], nlp.x[k:k + 1], ratio[k],
+                                       w_pm[k], c.dt[k], 40)
+        assert v1[0] == pytest.approx(nlp.v[k + 1], rel=1e-6) and T1[0] == pytest.approx(nlp.T_gas[k + 1], abs=1e-3)
 
 
 def test_envelope_reports_an_unreachable_final_soc_with_ipopt_status(truck):

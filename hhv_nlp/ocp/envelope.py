@@ -2,8 +2,8 @@
 
 The same optimal-control problem as the collocation method, :mod:`hhv_nlp.ocp.collocation` (same data and
 hydraulics of an interval, :class:`~hhv_nlp.ocp.pm_problem.PowerManagementProblem`; same states, transcription,
-terminal condition), solved another way: on the duty cycle in under 30 s without the clutch search (minutes with it)
-instead of the collocation method's hours:
+terminal condition), solved another way, in about a minute on the duty cycle instead of the collocation method's
+hours; the default method (its settings internal, the same on every cycle):
 
 1. relaxed: per interval the engine side depends on the PM's propshaft torque T_pm alone (the cycle fixes speed
    and demand), so its cheapest fuel over the gears and the friction brake, F_k(T_pm), is tabulated once on
@@ -11,25 +11,29 @@ instead of the collocation method's hours:
    by its lower convex hull: fuel_k >= a_kj + b_kj T_pm, a few linear rows per interval. With the clutch relaxed
    as in the collocation method (x+ + x- <= e, losses weighted by e) this is the time-sharing relaxation of the
    gear and clutch choice, convex on the engine side, with 5 controls per interval instead of 5 + 2 x 7. IPOPT
-   solves it from a flat start in about 90 iterations; its cost is the relaxed bound (``relaxed_cost_g``; on the
+   solves it from a flat start in about 60 iterations; its cost is the relaxed bound (``relaxed_cost_g``; on the
    torque grid: between grid points the hull is an upper estimate of the true envelope).
-2. rounding: the relaxed solution's defect multipliers price every interval's alternatives (declutched, and
-   engaged on a stroke grid, each with its best gear; :meth:`PowerManagementProblem.priced_alternatives`). Every
-   interval takes the alternative minimising its price plus mu times its SOC defect, mu found by bisection so that
-   the choice's summed SOC defect is the relaxed solution's (:func:`budget_choice`): the relaxation's stored-energy
-   use, spent by integer decisions. ``envelope_rounding: braking`` (the default) holds that budget, with its own
-   mu, on every braking-to-braking segment (:func:`braking_segments`): each braking event stores, and the driving
-   after it spends, what the relaxation gives them. ``cycle`` holds it once for the whole cycle, which lets the
-   choice move stored energy between events (on the duty cycle, thermal: +1.96 % above the finest DP before the
-   search instead of +0.24 %). Should the integer solve of the braking rounding fail, the cycle rounding is
-   solved instead (noted).
-3. integer solve: gears and clutch fixed, the exact engine model of each interval's gear (fuel, full-load and
+2. continuation (``envelope_smoothing``): the relaxation pays a fraction e of the engaged unit's losses, so it
+   may run the unit at full stroke for part of an interval and ignores what the pressure level costs an integer
+   clutch. The relaxed problem is solved again with the losses weighted by |x| / (|x| + eps), eps = 0.3 then 0.1,
+   each from the last and capped at ``envelope_smoothing_max_iter`` iterations (its last iterate used: it only
+   prepares the prices), with IPOPT's adaptive barrier update.
+3. rounding: the last step's defect multipliers price every interval's alternatives (declutched, and engaged on
+   a stroke grid, each with its best gear; :meth:`PowerManagementProblem.priced_alternatives`). Every interval
+   takes the alternative minimising its price plus mu times its SOC defect, mu found by bisection so that the
+   choice's summed SOC defect is the priced solution's (:func:`budget_choice`), on every braking-to-braking
+   segment with its own mu (:func:`braking_segments`): each braking event stores, and the driving after it
+   spends, what the priced solution gives them. An interval the engine alone cannot drive stays engaged at full
+   stroke in its strongest gear where no engaged alternative is priced feasible. Should the integer solve fail,
+   the relaxed solution is rounded instead (per braking event, then with one mu for the cycle; noted).
+4. integer solve: gears and clutch fixed, the exact engine model of each interval's gear (fuel, full-load and
    speed limits), the PM torque, brake and engine-path torque free; 5 controls per interval. In a locked gear
    the engine-path torque stays TG_MARGIN above the torque at which the engine's torque is zero (the fuel map's
-   clamp), so that IPOPT's relaxed bounds never put an iterate on the flat side of that kink.
-4. clutch search (``clutch_search_passes``): the search of :mod:`hhv_nlp.ocp.clutch_search` (the collocation
-   method's step 5) on this integer problem: flips of the clutch priced by the integer solution's multipliers,
-   taken in order of saving per unit SOC change inside a trust radius on their summed SOC change, each move
+   clamp), so that IPOPT's relaxed bounds never put an iterate on the flat side of that kink. It starts from the
+   rounded point with a small barrier parameter (INTEGER_START) and stops after INTEGER_MAX_ITER iterations.
+5. clutch search (``clutch_search_passes``, internal, off): the search of :mod:`hhv_nlp.ocp.clutch_search` (the
+   collocation method's step 5) on this integer problem: flips of the clutch priced by the integer solution's
+   multipliers, taken in order of saving per unit SOC change inside a trust radius on their summed SOC change, each move
    checked by an integer re-solve (its guess: the flipped intervals at their priced strokes and PM torques); one
    that saves is kept and re-priced. Every integer solve stopped at its iteration limit counts if its last iterate
    is feasible (:func:`hhv_nlp.ocp.ipopt.run_ipopt`; noted).
@@ -75,6 +79,10 @@ TG_MARGIN = 1e-6  # [kN m] above the locked gears' lowest engine-path torque (in
 # an integer solve stops here (it converges in 50-150 iterations; one in a few dozen cycles wanders for thousands);
 # its last iterate counts when it meets every constraint (a feasible integer solution, noted)
 INTEGER_MAX_ITER = 1000
+# an integer solve starts from the rounded point: a small first barrier parameter and bound push keep IPOPT near it
+# instead of pushing it deep into the interior first (on the duty cycle 161 iterations instead of 208, on NYCC 71
+# instead of 99)
+INTEGER_START = {"ipopt.mu_init": 1e-3, "ipopt.bound_push": 1e-5, "ipopt.bound_frac": 1e-5}
 
 
 def lower_hull(t: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -278,8 +286,10 @@ class EnvelopeNLP(PowerManagementProblem):
         Z0[R_F] = idle
         return problem, (lbS, ubS, lbZ, ubZ), lbg, ubg, (S0, Z0)
 
-    def integer_problem(self, gears: np.ndarray, engaged: np.ndarray):
-        """(problem, bounds (lbS, ubS, lbZ, ubZ), lbg, ubg) with ``gears`` (0 stopped) and ``engaged`` fixed."""
+    def integer_problem(self, gears: np.ndarray, engaged: np.ndarray, direction: np.ndarray | None = None):
+        """(problem, bounds (lbS, ubS, lbZ, ubZ), lbg, ubg) with ``gears`` (0 stopped) and ``engaged`` fixed;
+        ``direction`` (N,): the sign of each engaged interval's stroke (+1 motoring, -1 pumping, 0 or None:
+        either)."""
         N, nx = self.cycle.n_intervals, self.nx
         engaged = engaged * (self.ratio > 0)
         Q = np.vstack([self.w_pm, self.cycle.dt, self.ratio, self.moving, self.P[P_WPROP], self.P[P_APROP],
@@ -292,7 +302,13 @@ class EnvelopeNLP(PowerManagementProblem):
         lbS, ubS = self.state_bounds()
         on = self.ratio > 0
         lbZ, ubZ = np.zeros((NZ, N)), np.zeros((NZ, N))
-        ubZ[U_XP] = ubZ[U_XM] = np.where(engaged > 0, 1.0, 0.0)
+        # x = x+ - x- is one swashplate angle: its losses are those of |x|. Both parts positive would evaluate them
+        # at x+ + x- > |x|, losses the DP's unit (one signed stroke) cannot have, and IPOPT does use them (at the
+        # SOC bound while pumping on the two-launch cycle). The stroke's direction is the rounding's, so only one
+        # part is free
+        d = np.zeros(N) if direction is None else np.sign(direction)
+        ubZ[U_XP] = np.where((engaged > 0) & (d >= 0), 1.0, 0.0)
+        ubZ[U_XM] = np.where((engaged > 0) & (d <= 0), 1.0, 0.0)
         lbZ[U_TPM], ubZ[U_TPM] = np.where(on, -TORQUE_LIMIT, 0.0), np.where(on, TORQUE_LIMIT, 0.0)
         ubZ[I_B] = np.where(self.moving, 100.0, 0.0)
         g = np.maximum(gears - 1, 0)
@@ -319,8 +335,10 @@ class EnvelopeNLP(PowerManagementProblem):
         """Integer solve with ``gears`` and ``engaged`` fixed; returns a dict of the solution (or of the failure:
         ``ok`` False). An iterate at the iteration limit that meets every constraint to FEASIBLE_AT_LIMIT is a
         feasible integer solution, not yet optimal for its pattern: it counts (``ok``, noted)."""
-        problem, (lbS, ubS, lbZ, ubZ), lbg, ubg = self.integer_problem(gears, engaged)
-        result = self._solve(problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what, quiet, max_iter, True)
+        # the guess's strokes are the rounding's (or the search's) choice: their signs fix each stroke's direction
+        problem, (lbS, ubS, lbZ, ubZ), lbg, ubg = self.integer_problem(gears, engaged, Z0[U_XP] - Z0[U_XM])
+        result = self._solve(problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what, quiet, max_iter, True,
+                             INTEGER_START)
         x, lam = result.x, np.asarray(result.sol["lam_g"]).ravel()
         N, nc = self.cycle.n_intervals, problem.n_constraints
         S, Z = self.split(x)

@@ -15,11 +15,12 @@ SOLVE_METHODS = ("collocation", "envelope")  # option method (envelope: hhv_nlp/
 SEARCH_MOVES = ("trust", "gain")  # how a clutch-search move picks its flips
 RELAXED_RETRIES = ("rules", "none")  # option relaxed_retry: solve a failed relaxed solve again from the rules, or not
 ROUNDING_BUDGETS = ("braking", "cycle")  # option envelope_rounding (hhv_nlp/ocp/envelope.py, step 2)
-# options of the collocation method that the envelope method has no use for: a problem file that sets one away from
-# its default is told so instead of having it ignored (it solves from a flat start, has no continuation, window
-# search or search_from)
-ENVELOPE_UNUSED = ("warm_start", "search_from", "relaxed_only", "window_search_passes", "window_search_polish")
-ENVELOPE_ONLY = ("envelope_torque_points", "envelope_rounding")  # options the collocation method has no use for
+# the settings a problem file gives the envelope method (the default method): what a user must decide. Its other
+# settings are internal, with defaults that work on every followable cycle of the package (docs/benchmark.md)
+ENVELOPE_OPTIONS = ("method", "transcription", "terminal", "alpha_kg", "window", "max_iter", "tol", "acceptable_tol")
+# the envelope method's defaults where they differ from BenchmarkOptions' (which are the collocation method's):
+# IPOPT's acceptable stop on, and no clutch search after the integer solve
+ENVELOPE_DEFAULTS = {"acceptable_tol": 1e-2, "clutch_search_passes": 0}
 
 
 WARM_START_COLUMNS = ("soc", "pm_displacement_fraction", "pm_torque_nm", "gear")
@@ -42,6 +43,12 @@ def read_warm_start(folder: str | Path, n_intervals: int, thermal: bool) -> pd.D
         raise ValueError(f"{path}: {len(ts)} intervals, the problem's cycle has {n_intervals} (the same cycle is "
                          "expected)")
     return ts
+
+
+def benchmark_options(method: str = "envelope", **given) -> BenchmarkOptions:
+    """The options of ``method`` with its defaults (:data:`ENVELOPE_DEFAULTS` for the envelope method), then
+    ``given``."""
+    return BenchmarkOptions(method=method, **{**(ENVELOPE_DEFAULTS if method == "envelope" else {}), **given})
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from hhv_nlp.cycles import Cycle
 from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.ocp.collocation import BenchmarkNLP
 from hhv_nlp.ocp.envelope import EnvelopeNLP
-from hhv_nlp.ocp.pm_options import BenchmarkOptions
+from hhv_nlp.ocp.pm_options import BenchmarkOptions, benchmark_options
 from hhv_nlp.ocp.pm_solution import BenchmarkSolution
 from hhv_nlp.pm_results import power_management_results
 
@@ -28,7 +28,7 @@ def solve_benchmark(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc
                     quiet: bool = True, gas_temperature_initial_k: float | None = None) -> BenchmarkSolution:
     """Build and solve the benchmark NLP by ``options.method``: collocation (:mod:`hhv_nlp.ocp.collocation`) or
     envelope (:mod:`hhv_nlp.ocp.envelope`); ``options`` None: the defaults."""
-    options = BenchmarkOptions() if options is None else options
+    options = benchmark_options() if options is None else options
     if options.method == "envelope":
         return EnvelopeNLP(truck, cycle, fidelity, soc_initial, soc_final, options,
                            gas_temperature_initial_k).solve(quiet=quiet)

@@ -7,10 +7,9 @@ from pathlib import Path
 
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.ocp.pm_options import (
-    ENVELOPE_ONLY,
-    ENVELOPE_UNUSED,
+    ENVELOPE_DEFAULTS,
+    ENVELOPE_OPTIONS,
     RELAXED_RETRIES,
-    ROUNDING_BUDGETS,
     SEARCH_MOVES,
     SOLVE_METHODS,
     BenchmarkOptions,
@@ -22,9 +21,7 @@ NAME = "benchmark"
 D = BenchmarkOptions()  # the defaults, written once
 # the solver options of a problem file: BenchmarkOptions' fields with their defaults, each with its allowed range
 SPEC = {
-    "method": Field("str", D.method, choices=SOLVE_METHODS),  # envelope: hhv_nlp/ocp/envelope.py
-    "envelope_torque_points": Field("int", D.envelope_torque_points, lo=3, hi=5001),
-    "envelope_rounding": Field("str", D.envelope_rounding, choices=ROUNDING_BUDGETS),
+    "method": Field("str", "envelope", choices=SOLVE_METHODS),  # envelope: hhv_nlp/ocp/envelope.py
     "transcription": Field("str", D.transcription, choices=("trapezoidal", "hermite_simpson")),
     "terminal": Field("str", D.terminal, choices=("penalty", "window")),
     "alpha_kg": Field("number", D.alpha_kg, lo=0.0),
@@ -59,17 +56,15 @@ SPEC = {
 def options(p: dict, design: dict, src: str, base: Path, cycle: Cycle) -> dict:
     o = validate(dict(p["solver"]), SPEC, src, "solver.")
     o["clutch_smoothing"] = tuple(o["clutch_smoothing"])
-    # a key the chosen method has no use for may only be left at its default
     if o["method"] == "envelope":
-        for key in ENVELOPE_UNUSED:
-            if o[key] != SPEC[key].default:
-                raise ProblemError(f"{src}: key 'solver.{key}': not used by solver.method envelope (expected "
-                                   f"{SPEC[key].default!r} or the key left out; docs/envelope.md)")
-    else:
-        for key in ENVELOPE_ONLY:
-            if o[key] != SPEC[key].default:
-                raise ProblemError(f"{src}: key 'solver.{key}': used only by solver.method envelope (this file "
-                                   f"solves by {o['method']}; docs/envelope.md)")
+        # the envelope method takes the few settings a user must decide; the rest are internal, with defaults that
+        # work on every followable cycle (a file that changes only its cycle gets a result it can trust)
+        for key in p["solver"]:
+            if key not in ENVELOPE_OPTIONS:
+                raise ProblemError(f"{src}: key 'solver.{key}': not used by solver.method envelope, whose other "
+                                   f"settings are internal (expected only {', '.join(ENVELOPE_OPTIONS)}; "
+                                   "docs/envelope.md)")
+        o.update({k: v for k, v in ENVELOPE_DEFAULTS.items() if k not in p["solver"]})
     if p["powertrain"] != "hybrid":
         raise ProblemError(f"{src}: key 'powertrain': task benchmark optimises the hybrid's power split (hybrid)")
     fidelity = p["model"]["accumulator"]
