@@ -15,6 +15,7 @@ time of its whole process. Run it alone on the machine: the times are what it me
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import subprocess
 import sys
@@ -60,7 +61,8 @@ def main() -> int:
     ap.add_argument("--fidelity", nargs="*", default=list(FILES), choices=list(FILES))
     ap.add_argument("--cycles", nargs="*", default=list(CYCLES), choices=list(CYCLES))
     ap.add_argument("--work", default="/tmp/hhv_nlp_every_cycle", help="folder for the copies and their results")
-    ap.add_argument("--reuse-dp", action="store_true", help="keep DP results already in --work")
+    ap.add_argument("--reuse-dp", action="store_true",
+                    help="keep DP results already in --work that were solved from the same copy")
     args = ap.parse_args()
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
@@ -74,28 +76,32 @@ def main() -> int:
             dp_p = copy_with_cycle(ROOT / "problems" / f"{dp_file}.yaml", c, work / f"dp_{fid}_{c}.yaml")
             nlp_p = copy_with_cycle(ROOT / "problems" / f"{nlp_file}.yaml", c, work / f"nlp_{fid}_{c}.yaml")
             dp_out = work / f"dp_{fid}_{c}"
-            if args.reuse_dp and (dp_out / "summary.json").is_file():
-                dp = json.loads((dp_out / "summary.json").read_text())
+            digest = hashlib.sha256(dp_p.read_text().encode()).hexdigest()
+            kept = dp_out / "summary.json"
+            if args.reuse_dp and kept.is_file() and json.loads(kept.read_text()).get("problem_sha256") == digest:
+                dp, dp_msg = json.loads(kept.read_text()), ""
             else:
-                dp, _, msg = solve(dp_p, dp_out)
-                if dp is None:
-                    print(f"| {c} | {fid} | DP failed: {msg} | | | | | | |", flush=True)
-                    failed = True
-                    continue
+                dp, _, dp_msg = solve(dp_p, dp_out)
             nlp, wall, msg = solve(nlp_p, work / f"nlp_{fid}_{c}")
+            steps = 0 if dp is None else dp.get("grid", {}).get("boundary_steps", 0)
+            dp_cell = (f"DP failed: {dp_msg}" if dp is None else
+                       f"{cost(dp):.2f}" + (f" ({steps} boundary steps)" if steps else ""))
             if nlp is None:
-                print(f"| {c} | {fid} | {cost(dp):.2f} | NLP failed: {msg} | | | | {wall:.1f} | |", flush=True)
+                print(f"| {c} | {fid} | {dp_cell} | NLP failed: {msg} | | | | {wall:.1f} | |", flush=True)
+                failed = True
+                continue
+            s = nlp["solver"]
+            notes = "; ".join(nlp.get("heuristic_notes", [])) or ""
+            times = f"{s['build_seconds'] + s['solve_seconds']:.1f} | {wall:.1f}"
+            if dp is None:
+                print(f"| {c} | {fid} | {dp_cell} | {cost(nlp):.2f} | | | {times} | {notes} |", flush=True)
                 failed = True
                 continue
             gap = 100.0 * (cost(nlp) / cost(dp) - 1.0)
             ok = gap <= TOLERANCE[fid]
             failed |= not ok
-            s = nlp["solver"]
-            notes = "; ".join(nlp.get("heuristic_notes", [])) or ""
-            boundary = dp.get("grid", {}).get("boundary_steps", 0)
-            print(f"| {c} | {fid} | {cost(dp):.2f}{f' ({boundary} boundary steps)' if boundary else ''} | "
-                  f"{cost(nlp):.2f} | {gap:+.2f} % | {'yes' if ok else 'no'} | "
-                  f"{s['build_seconds'] + s['solve_seconds']:.1f} | {wall:.1f} | {notes} |", flush=True)
+            print(f"| {c} | {fid} | {dp_cell} | {cost(nlp):.2f} | {gap:+.2f} % | {'yes' if ok else 'no'} | {times} | "
+                  f"{notes} |", flush=True)
     return 1 if failed else 0
 
 

@@ -11,7 +11,8 @@
         --result results/dp_benchmark
                                                   # the NLP with another result's gears and clutch fixed
     python benchmarks/pm_benchmark.py dp-grids --full --cycles fmtv --fidelity adiabatic   # DP grid refinement
-    python benchmarks/pm_benchmark.py build --problem problems/nlp_benchmark_thermal.yaml   # NLP build seconds
+    python benchmarks/pm_benchmark.py build --problem problems/nlp_benchmark_collocation_thermal.yaml
+                                                  # the collocation NLP's build seconds
     python benchmarks/pm_benchmark.py solve-time --problem problems/nlp_benchmark_thermal.yaml --repeat 5
                                                   # hhv-nlp solve timed, one process per run
 
@@ -130,6 +131,9 @@ def dp_case(fidelity: str, soc_points: int, temperature_points: int) -> None:
 def problem_nlp(problem: str, **overrides):
     """(the loaded problem, its benchmark NLP with ``overrides`` of its solver options, seconds to build the NLP)."""
     p = load_problem(problem)
+    if p.solver["method"] != "collocation":
+        raise SystemExit(f"{problem}: this subcommand takes a collocation-method file (solver.method: collocation), "
+                         f"not {p.solver['method']!r}")
     truck = build_truck(p.vehicle, p.design)
     soc_f = p.soc_final if p.soc_final is not None else p.soc_initial
     t = time.perf_counter()
@@ -260,7 +264,7 @@ def main() -> None:
     ap.add_argument("--method", choices=SOLVE_METHODS, default="collocation",
                     help="agreement: the NLP's solver.method (envelope: hhv_nlp/ocp/envelope.py)")
     ap.add_argument("--envelope-rounding", choices=ROUNDING_BUDGETS, default=BenchmarkOptions.envelope_rounding,
-                    help="agreement, envelope: the rounding's SOC budget (solver.envelope_rounding)")
+                    help="agreement, envelope: the rounding's SOC budget (BenchmarkOptions.envelope_rounding)")
     ap.add_argument("--case", nargs=3, default=None)
     ap.add_argument("--cycles", nargs="*", default=None, choices=list(WINDOWS),
                     help="only these cycles of the window list, in this order")

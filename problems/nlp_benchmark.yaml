@@ -2,7 +2,8 @@
 # (docs/envelope.md), at the Table 3 start-#1 design: the problem of problems/dp_benchmark.yaml (design, cycle,
 # fidelity, SOC, terminal penalty) with task benchmark instead of dp. Change the cycle (a packaged name or a CSV
 # file) and nothing else to pose the same problem on another cycle: on every whole followable cycle of the package
-# the result ends within 0.5 % (adiabatic) and 1 % (thermal) of that DP (docs/benchmark.md, "Every cycle").
+# where that DP has a result, the result ends within 0.5 % (adiabatic) and 1 % (thermal) of it (docs/benchmark.md,
+# "Every cycle").
 name: nlp_benchmark
 task: benchmark
 powertrain: hybrid

@@ -25,7 +25,10 @@ from hhv_nlp.ocp.pm_options import BenchmarkOptions
 from hhv_nlp.ocp.pm_problem import KNM, P_APROP, P_WPROP, budget_choice
 from hhv_nlp.ocp.power_management import solve_benchmark
 
-ENVELOPE = BenchmarkOptions(method="envelope", clutch_search_passes=16)
+ENVELOPE = BenchmarkOptions(method="envelope")  # the defaults a problem file gets
+# with the clutch search (internal, off by default): on the two-launch cycle, SOC 0.3 -> 0.3, the defaults end
+# +0.62 % above the 801-point DP, the search brings it within 0.5 % (docs/envelope.md)
+SEARCHED = BenchmarkOptions(method="envelope", clutch_search_passes=16)
 
 
 class Reported:
@@ -61,8 +64,8 @@ def truck(hybrid_truck):
 
 @pytest.fixture(scope="module")
 def solved(truck, launch_cycle):
-    """The envelope method and the 801-point DP on the two-launch cycle, SOC 0.3 -> 0.3."""
-    return (launch_cycle, solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3, ENVELOPE),
+    """The envelope method with the clutch search and the 801-point DP on the two-launch cycle, SOC 0.3 -> 0.3."""
+    return (launch_cycle, solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3, SEARCHED),
             solve_dp(truck, launch_cycle, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801)))
 
 
@@ -255,7 +258,6 @@ def test_segment_choice_holds_every_segments_budget_where_one_multiplier_does_no
     assert j_one.tolist() == j_all.tolist() and worst_one == abs(miss_all)
 
 
-@pytest.mark.slow
 def failing_instance(n: int):
     """A solver factory whose ``n``-th instance (one per solve, 1-based) reports Infeasible_Problem_Detected."""
     built = []
@@ -268,6 +270,7 @@ def failing_instance(n: int):
     return factory
 
 
+@pytest.mark.slow
 def test_continuation_steps_are_capped_and_the_rounding_uses_the_last(truck, launch_cycle):
     """Step 2: one solve per eps of envelope_smoothing after the relaxed one, each stopped at
     envelope_smoothing_max_iter; the integer solve rounds the last step's solution."""
@@ -280,6 +283,7 @@ def test_continuation_steps_are_capped_and_the_rounding_uses_the_last(truck, lau
     assert trace[3].used and not sol.notes
 
 
+@pytest.mark.slow
 def test_failed_integer_solve_of_the_continuation_falls_back_to_the_relaxed_rounding(truck, launch_cycle):
     """The integer solve of the continuation's rounding (the fourth solve) is reported failed: the rounding of the
     relaxed solution is solved instead, noted, and the result is that of envelope_smoothing: () (no
@@ -296,6 +300,7 @@ def test_failed_integer_solve_of_the_continuation_falls_back_to_the_relaxed_roun
     assert sol.total_cost == pytest.approx(plain.total_cost, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_braking_rounding_falls_back_to_the_cycle_rounding_when_its_integer_solve_fails(truck, launch_cycle):
     """Without the continuation, the first integer solve (the braking rounding's) is reported failed: the cycle
     rounding is solved instead, noted, and the result is that of envelope_rounding: cycle."""
@@ -327,6 +332,8 @@ def test_strongest_gear_is_the_largest_full_load_margin_within_the_speed_limits(
             if w_e[g - 1, k] <= eng.high_idle_speed_rad_s and (not locked or w_in[g - 1, k] >= eng.idle_speed_rad_s):
                 margins[g] = T_max[g - 1, k] - T_e[g - 1, k]
         assert got[k] == max(margins, key=margins.get)
+    # above every gear's speed range (the engine over high idle even in 7th): the first gear, as best_gear answers
+    assert strongest_gear(truck, np.array([60.0]), np.array([0.0]), np.array([1000.0]))[0] == 1
 
 
 def test_integer_problem_keeps_the_engine_torque_above_the_maps_clamp(truck, fmtv_cycle):

@@ -47,9 +47,6 @@ def best_gear(truck: Truck, v_mean: np.ndarray, accel: np.ndarray, T_prop: np.nd
     f[ok] = truck.engine.fuel_rate(w_e[ok], T_e[ok], truck.engine_scale)
     best = np.argmin(f, axis=0)
     return f[best, np.arange(f.shape[1])], best + 1
-    f[ok] = truck.engine.fuel_rate(w_e[ok], T_e[ok], truck.engine_scale)
-    best = np.argmin(f, axis=0)
-    return f[best, np.arange(f.shape[1])], best + 1
 
 
 def strongest_gear(truck: Truck, v_mean: np.ndarray, accel: np.ndarray, T_prop: np.ndarray) -> np.ndarray:

@@ -76,7 +76,7 @@ R_E, R_F = 3, 4  # relaxed: clutch in [0, 1], fuel of the interval [g] (epigraph
 I_B, I_TG = 3, 4  # integer: friction brake, engine-path propshaft torque [kN m]
 TORQUE_LIMIT = 20.0  # bound on the torques [kN m], as in the collocation method
 TG_MARGIN = 1e-6  # [kN m] above the locked gears' lowest engine-path torque (integer_problem)
-# an integer solve stops here (it converges in 50-150 iterations; one in a few dozen cycles wanders for thousands);
+# an integer solve stops here (it converges in 70-210 iterations; one in a few dozen cycles wanders for thousands);
 # its last iterate counts when it meets every constraint (a feasible integer solution, noted)
 INTEGER_MAX_ITER = 1000
 # an integer solve starts from the rounded point: a small first barrier parameter and bound push keep IPOPT near it
@@ -350,8 +350,8 @@ class EnvelopeNLP(PowerManagementProblem):
 
     # ------------------------------------------------------------------ the method
     def solve(self, quiet: bool = True, x0=None) -> BenchmarkSolution:
-        """Steps 1-4 of the module docstring. Raises SolverFailure with IPOPT's status when the relaxed solve or
-        the first integer solve fails; a failed search move is recorded in ``notes``."""
+        """Steps 1-5 of the module docstring. Raises SolverFailure with IPOPT's status when the relaxed solve fails
+        or every rounding's integer solve does; a fallback or a failed search move is recorded in ``notes``."""
         self.notes, self.failed_seconds = [], 0.0
         t_build = time.perf_counter()
         problem, (lbS, ubS, lbZ, ubZ), lbg, ubg, (S0, Z0) = self.relaxed_problem()
@@ -384,10 +384,10 @@ class EnvelopeNLP(PowerManagementProblem):
             H, strokes, gears_c, D = H[:, :-1], strokes[:, :-1], gears_c[:, :-1], D[:, :-1]  # the own stroke
             H = np.where(np.arange(H.shape[1])[None, :] == 0, np.where(self.needs_pm[:, None] > 0, np.inf, H), H)
             last = n == len(starts) - 1
-            # a continuation step is rounded per braking event; the relaxed solution, last, as the option says,
-            # with the cycle rounding after a failed braking rounding
-            budgets = (["braking"] if not last else ["braking", "cycle"] if self.options.envelope_rounding == "braking"
-                       else ["cycle"])
+            # each start is rounded with the option's budget; the relaxed solution, last, falls back from the
+            # braking rounding to the cycle rounding
+            budgets = (["braking", "cycle"] if last and self.options.envelope_rounding == "braking"
+                       else [self.options.envelope_rounding])
             for budget in budgets:
                 best = self._rounded(S_r, H, strokes, gears_c, D, budget, start, quiet)
                 iterations += best["iterations"]
@@ -434,7 +434,8 @@ class EnvelopeNLP(PowerManagementProblem):
         n_it = int(result.stats.get("iter_count", 0))
         if result.status in SUCCESS or result.status == "Maximum_Iterations_Exceeded":
             return (problem, result), n_it
-        self.note(f"clutch continuation at eps = {eps:g}: IPOPT {result.status}; rounding from the last step", quiet)
+        self.note(f"clutch continuation at eps = {eps:g}: IPOPT {result.status}; rounding from the "
+                  + ("last step solved" if eps != self.options.envelope_smoothing[0] else "relaxed solution"), quiet)
         return None, n_it
 
     def _rounded(self, S, H, strokes, gears_c, D, budget: str, start: str, quiet: bool) -> dict:

@@ -14,13 +14,16 @@ import pandas as pd
 SOLVE_METHODS = ("collocation", "envelope")  # option method (envelope: hhv_nlp/ocp/envelope.py)
 SEARCH_MOVES = ("trust", "gain")  # how a clutch-search move picks its flips
 RELAXED_RETRIES = ("rules", "none")  # option relaxed_retry: solve a failed relaxed solve again from the rules, or not
-ROUNDING_BUDGETS = ("braking", "cycle")  # option envelope_rounding (hhv_nlp/ocp/envelope.py, step 2)
+ROUNDING_BUDGETS = ("braking", "cycle")  # option envelope_rounding (hhv_nlp/ocp/envelope.py, step 3)
 # the settings a problem file gives the envelope method (the default method): what a user must decide. Its other
 # settings are internal, with defaults that work on every followable cycle of the package (docs/benchmark.md)
 ENVELOPE_OPTIONS = ("method", "transcription", "terminal", "alpha_kg", "window", "max_iter", "tol", "acceptable_tol")
-# the envelope method's defaults where they differ from BenchmarkOptions' (which are the collocation method's):
-# IPOPT's acceptable stop on, and no clutch search after the integer solve
-ENVELOPE_DEFAULTS = {"acceptable_tol": 1e-2, "clutch_search_passes": 0}
+# the options whose default depends on the method: the envelope method stops its solves at IPOPT's acceptable
+# level and runs no clutch search after the integer solve; a field left at METHOD_DEFAULT takes its method's value
+METHOD_DEFAULT = "method default"
+METHOD_DEFAULTS = {"acceptable_tol": {"collocation": None, "envelope": 1e-2},
+                   "clutch_search_passes": {"collocation": 16, "envelope": 0}}
+ENVELOPE_DEFAULTS = {key: by_method["envelope"] for key, by_method in METHOD_DEFAULTS.items()}
 
 
 WARM_START_COLUMNS = ("soc", "pm_displacement_fraction", "pm_torque_nm", "gear")
@@ -46,9 +49,8 @@ def read_warm_start(folder: str | Path, n_intervals: int, thermal: bool) -> pd.D
 
 
 def benchmark_options(method: str = "envelope", **given) -> BenchmarkOptions:
-    """The options of ``method`` with its defaults (:data:`ENVELOPE_DEFAULTS` for the envelope method), then
-    ``given``."""
-    return BenchmarkOptions(method=method, **{**(ENVELOPE_DEFAULTS if method == "envelope" else {}), **given})
+    """The options of ``method`` (default: the envelope method, as in a problem file) with ``given`` set."""
+    return BenchmarkOptions(method=method, **given)
 
 
 @dataclass(frozen=True)
@@ -96,9 +98,10 @@ class BenchmarkOptions:
     # IPOPT's "acceptable" stop, off unless acceptable_tol is given: every solve also ends (status
     # Solved_To_Acceptable_Level) after 15 iterations in a row with overall error <= acceptable_tol, constraint
     # violation <= 1e-6 and relative objective change <= acceptable_obj_change_tol
-    acceptable_tol: float | None = None
+    acceptable_tol: float | None | str = METHOD_DEFAULT  # None (collocation) | 1e-2 (envelope)
     acceptable_obj_change_tol: float = 1e-7
-    clutch_search_passes: int = 16  # re-solves of the costate-priced clutch search (step 5); 0: off
+    # re-solves of the costate-priced clutch search (step 5); 0: off. 16 (collocation) | 0 (envelope)
+    clutch_search_passes: int | str = METHOD_DEFAULT
     clutch_search_moves: str = "trust"  # trust | gain (how a search move picks its flips, module docstring)
     clutch_search_trust: float = 0.05  # trust: summed |SOC change| of the flips in the first move (halved on failure)
     clutch_search_fraction: float = 0.25  # gain: share of the priced flips in the first move (halved on failure)
@@ -112,3 +115,8 @@ class BenchmarkOptions:
     # integers (its node states between the windows free again) up to this many times; one that pays opens every
     # window again (0: off)
     window_search_polish: int = 0
+
+    def __post_init__(self) -> None:
+        for key, by_method in METHOD_DEFAULTS.items():
+            if getattr(self, key) == METHOD_DEFAULT:
+                object.__setattr__(self, key, by_method.get(self.method, by_method["collocation"]))
