@@ -78,8 +78,9 @@ def main() -> int:
             dp_out = work / f"dp_{fid}_{c}"
             digest = hashlib.sha256(dp_p.read_text().encode()).hexdigest()
             kept = dp_out / "summary.json"
-            if args.reuse_dp and kept.is_file() and json.loads(kept.read_text()).get("problem_sha256") == digest:
-                dp, dp_msg = json.loads(kept.read_text()), ""
+            dp = json.loads(kept.read_text()) if args.reuse_dp and kept.is_file() else None
+            if dp is not None and dp.get("problem_sha256") == digest:
+                dp_msg = ""
             else:
                 dp, _, dp_msg = solve(dp_p, dp_out)
             nlp, wall, msg = solve(nlp_p, work / f"nlp_{fid}_{c}")

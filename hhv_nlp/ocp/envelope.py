@@ -339,12 +339,11 @@ class EnvelopeNLP(PowerManagementProblem):
         problem, (lbS, ubS, lbZ, ubZ), lbg, ubg = self.integer_problem(gears, engaged, Z0[U_XP] - Z0[U_XM])
         result = self._solve(problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what, quiet, max_iter, True,
                              INTEGER_START)
-        x, lam = result.x, np.asarray(result.sol["lam_g"]).ravel()
-        N, nc = self.cycle.n_intervals, problem.n_constraints
+        x = result.x
         S, Z = self.split(x)
         return {"ok": result.used, "status": result.status, "what": what, "cost": result.cost, "S": S, "Z": Z,
                 "gears": gears.copy(), "engaged": (engaged * (self.ratio > 0)).astype(float),
-                "lam": lam[: nc * N].reshape(N, nc).T[: self.nx], "lam_g": lam,
+                "lam": self._defect_multipliers(result, problem), "lam_g": np.asarray(result.sol["lam_g"]).ravel(),
                 "fuel": np.asarray(problem.terms(x)).ravel(), "iterations": int(result.stats.get("iter_count", 0)),
                 "x": x}
 
