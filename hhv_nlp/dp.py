@@ -35,9 +35,9 @@ import numpy as np
 from hhv_nlp import interrupts
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.models import accumulator as acc
-from hhv_nlp.models import gas
+from hhv_nlp.models import gas, interval
 from hhv_nlp.models import pump_motor as pm
-from hhv_nlp.models.driveline import required_input, transmit
+from hhv_nlp.models.driveline import required_input
 from hhv_nlp.models.engine_path import best_gear
 from hhv_nlp.models.powertrain import Truck
 
@@ -61,26 +61,21 @@ class StageData:
     gear: np.ndarray  # (n_u,) best gear (0 when stopped)
 
 
-def gas_temperature_on_path(fidelity: str, truck: Truck, v: np.ndarray, T_table) -> np.ndarray:
-    if fidelity == "isothermal":
-        return np.full_like(v, truck.thermal.ambient_temperature_k)
-    return np.interp(v, T_table[0], T_table[1])
+def _dp(truck: Truck, path, v):
+    return truck.pressure_difference(v, path(v))
 
 
-def _dp(truck: Truck, fidelity: str, T_table, v):
-    return truck.pressure_difference(v, gas_temperature_on_path(fidelity, truck, v, T_table))
-
-
-def volume_at_pressure(truck: Truck, fidelity: str, T_table, p_pa: float) -> float:
+def volume_at_pressure(truck: Truck, fidelity: str, p_pa: float) -> float:
     """Gas specific volume [m3/kg] where the pressure on the fidelity's path (isotherm or isentrope) is ``p_pa``;
     0 if the path stays below it over the accumulator's range, inf if it stays above (no state is allowed)."""
     from scipy.optimize import brentq
 
     v_full, v_empty = acc.soc_bounds_volume(truck.accumulator)
     v_lo = 0.98 * v_full  # the isentrope table's lower end
+    path = interval.path_temperature(truck, fidelity)
 
     def excess(v):
-        return float(gas.pressure(gas_temperature_on_path(fidelity, truck, np.array([v]), T_table)[0], v)) - p_pa
+        return float(gas.pressure(path(np.array([v]))[0], v)) - p_pa
 
     if excess(v_lo) <= 0:
         return 0.0
@@ -107,24 +102,19 @@ def _stage_engine_costs(truck: Truck, cycle: Cycle, k_slice: slice, T_pm_grid: n
     return fuel, gear, T_req
 
 
-def transition(truck: Truck, fidelity: str, T_table, v0, x, ratio: float, w_pm: float, dt: float, iterations: int,
-                dp0=None):
-    """(next gas specific volume, PM propshaft torque) for stroke ``x`` from ``v0`` (broadcast arrays);
-    ``dp0``: the pressure difference at ``v0`` if known."""
-    ad = truck.accumulator
-    D = truck.pm_displacement_m3
+def transition(truck: Truck, fidelity: str, path, v0, x, ratio: float, w_pm: float, dt: float, iterations: int,
+               dp0=None):
+    """(next gas specific volume, PM propshaft torque) for stroke ``x`` from ``v0`` (broadcast arrays) on the
+    fidelity's temperature ``path``: :func:`hhv_nlp.models.interval.trapezoidal_step`; ``dp0``: the pressure
+    difference at ``v0`` if known."""
+    v1, _, dp0, dp1 = interval.trapezoidal_step(truck, fidelity, v0, path(v0), x, w_pm, dt, iterations, dp0, path)
+    return v1, _pm_torque(truck, x, ratio, w_pm, dp0, dp1)
+
+
+def _pm_torque(truck: Truck, x, ratio: float, w_pm: float, dp0, dp1):
+    """PM propshaft torque of stroke ``x`` (engaged where x != 0) at the mean of the interval's end pressures."""
     xp, xm = np.maximum(x, 0.0), np.maximum(-x, 0.0)
-    engaged = (x != 0).astype(float)
-    dp0 = _dp(truck, fidelity, T_table, v0) if dp0 is None else dp0
-    q0 = pm.flow_out(truck.pm, D, xp, xm, w_pm, dp0, engaged)
-    v1 = v0 + dt * q0 / ad.gas_mass_kg
-    dp1 = dp0
-    for _ in range(iterations):
-        dp1 = truck.pressure_difference(v1, gas_temperature_on_path(fidelity, truck, np.clip(v1, 1e-6, None), T_table))
-        q1 = pm.flow_out(truck.pm, D, xp, xm, w_pm, dp1, engaged)
-        v1 = v0 + dt * 0.5 * (q0 + q1) / ad.gas_mass_kg
-    T_sh = pm.shaft_torque(truck.pm, D, xp, xm, w_pm, 0.5 * (dp0 + dp1), engaged)
-    return v1, transmit(T_sh, ratio, truck.pm.box_efficiency)
+    return interval.pm_propshaft_torque(truck, xp, xm, (x != 0).astype(float), w_pm, 0.5 * (dp0 + dp1), ratio)
 
 
 def _stroke_for_demand(truck: Truck, T_demand: float, ratio: float, w_pm: float, dp0):
@@ -173,16 +163,9 @@ def torque_grids(truck: Truck, cycle: Cycle, n_u: int) -> tuple[np.ndarray, np.n
     """PM propshaft-torque grid per interval (N, n_u + 1) spanning full stroke at the pressure limit, with zero and
     the interval's own demand included;
     also the box ratio and PM speed per interval. Stopped or declutched intervals get the all-zero grid."""
-    dl = truck.driveline
-    w_prop = dl.propshaft_speed(cycle.v_mean)
-    ratio, _, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, w_prop, truck.pm_gear_ratio)
-    dp_max = truck.max_pressure_pa - truck.reservoir.pressure(truck.accumulator, 1.0)
-    D = truck.pm_displacement_m3
-    t_m = pm.shaft_torque(truck.pm, D, 1.0, 0.0, w_pm, dp_max)
-    t_p = pm.shaft_torque(truck.pm, D, 0.0, 1.0, w_pm, dp_max)
-    eta = truck.pm.box_efficiency
-    hi = np.maximum(t_m * ratio * eta, 0.0)
-    lo = np.minimum(t_p * ratio / eta, 0.0)
+    c = interval.conditions(truck, cycle)
+    ratio, w_pm = c.ratio, c.w_pm
+    hi, lo = interval.pm_torque_range(truck, w_pm, ratio, interval.max_pressure_difference(truck))
     n_neg = (n_u - 1) // 2
     n_pos = n_u - 1 - n_neg
     frac_neg = np.linspace(1.0, 0.0, n_neg, endpoint=False)  # 1 .. 1/n_neg of the pumping limit
@@ -191,11 +174,9 @@ def torque_grids(truck: Truck, cycle: Cycle, n_u: int) -> tuple[np.ndarray, np.n
                            hi[:, None] * frac_pos[None, :]], axis=1)
     # the stage's own demand, clipped to the PM's range: "the PM covers it all" (motoring) and "regeneration takes
     # all the braking" are often optimal and a uniform grid would almost never contain them exactly
-    T_req = dl.propshaft_torque_demand(truck.wheel_force(cycle))
-    grid = np.concatenate([grid, np.clip(T_req, lo, hi)[:, None]], axis=1)
+    grid = np.concatenate([grid, np.clip(c.T_req, lo, hi)[:, None]], axis=1)
     grid = np.sort(grid, axis=1)
-    active = (cycle.v_mean > 1e-3) & (ratio > 0)
-    grid[~active] = 0.0
+    grid[~(c.moving & (ratio > 0))] = 0.0
     return grid, ratio, w_pm
 
 
@@ -246,9 +227,7 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
     ad = truck.accumulator
     N = cycle.n_intervals
     v_full, v_empty = acc.soc_bounds_volume(ad)
-    T_table = None
-    if fidelity == "adiabatic":
-        T_table = acc.isentrope_nodes(ad, truck.thermal)
+    path = interval.path_temperature(truck, fidelity)
     grid, ratio, w_pm, fuel, gear, T_req = stages if stages is not None else stage_tables(truck, cycle, options)
     x_grid = np.linspace(-1.0, 1.0, options.stroke_points)
     soc_g = np.linspace(0.0, 1.0, options.soc_points)
@@ -257,18 +236,18 @@ def solve_dp(truck: Truck, cycle: Cycle, fidelity: str = "adiabatic", soc_initia
     terminal = _terminal_cost(options, soc_f)
     # Along an isotherm or the isentrope the gas pressure falls as the volume grows, so the pressure limit is a
     # lower bound on the specific volume: found once instead of evaluating the real-gas law at every transition.
-    v_limit = volume_at_pressure(truck, fidelity, T_table, truck.max_pressure_pa)
+    v_limit = volume_at_pressure(truck, fidelity, truck.max_pressure_pa)
 
-    dp_grid = _dp(truck, fidelity, T_table, v_g)  # the backward pass's states are always the grid
+    dp_grid = _dp(truck, path, v_g)  # the backward pass's states are always the grid
 
     def step_costs(k, v0, J_next, dp0=None):
         """(cost matrix over (states, strokes), next-state volumes, PM torques) at interval k."""
         active = ratio[k] > 0 and np.any(grid[k] != 0)
         if active:
-            dp0 = _dp(truck, fidelity, T_table, v0) if dp0 is None else dp0
+            dp0 = _dp(truck, path, v0) if dp0 is None else dp0
             x_dem = _stroke_for_demand(truck, T_req[k], ratio[k], w_pm[k], dp0)
             xs = np.concatenate([np.broadcast_to(x_grid[None, :], (len(v0), len(x_grid))), x_dem[:, None]], axis=1)
-            v1, T = transition(truck, fidelity, T_table, v0[:, None], xs, ratio[k], w_pm[k], cycle.dt[k],
+            v1, T = transition(truck, fidelity, path, v0[:, None], xs, ratio[k], w_pm[k], cycle.dt[k],
                                 options.fixed_point_iterations, dp0[:, None])
             f = interp_finite(T.ravel(), grid[k], fuel[k]).reshape(T.shape)
         else:  # stopped or PM declutched: only x = 0
@@ -330,7 +309,8 @@ def dp_results(truck: Truck, cycle: Cycle, sol: DPSolution, fidelity: str, probl
     from hhv_nlp.pm_results import power_management_results
 
     v = sol.v
-    T_gas = acc.gas_temperature(fidelity, truck.accumulator, truck.thermal, v, sol.T_gas)
+    # the DP's own path temperature (the state where thermal), so the reported pressures are the DP's
+    T_gas = sol.T_gas if fidelity == "thermal" else interval.path_temperature(truck, fidelity)(v)
     summary = {
         "controller": "dynamic programming",
         "terminal_cost_g": sol.total_cost - float(sol.fuel_g.sum()),
@@ -366,20 +346,10 @@ def temperature_range(truck: Truck) -> tuple[float, float]:
 
 
 def transition_thermal(truck: Truck, v0, T0, x, ratio: float, w_pm: float, dt: float, iterations: int):
-    """(next v, next T, PM propshaft torque): the trapezoidal rule on eqs. (1)-(2), stroke ``x`` held."""
-    ad, th, D = truck.accumulator, truck.thermal, truck.pm_displacement_m3
-    xp, xm = np.maximum(x, 0.0), np.maximum(-x, 0.0)
-    engaged = (x != 0).astype(float)
-    dp0 = truck.pressure_difference(v0, T0)
-    dv0, dT0 = acc.rhs(ad, th, v0, T0, pm.flow_out(truck.pm, D, xp, xm, w_pm, dp0, engaged))
-    v1, T1, dp1 = v0 + dt * dv0, T0 + dt * dT0, dp0
-    for _ in range(iterations):
-        v1c = np.clip(v1, 1e-6, None)
-        dp1 = truck.pressure_difference(v1c, T1)
-        dv1, dT1 = acc.rhs(ad, th, v1c, T1, pm.flow_out(truck.pm, D, xp, xm, w_pm, dp1, engaged))
-        v1, T1 = v0 + 0.5 * dt * (dv0 + dv1), T0 + 0.5 * dt * (dT0 + dT1)
-    T_sh = pm.shaft_torque(truck.pm, D, xp, xm, w_pm, 0.5 * (dp0 + dp1), engaged)
-    return v1, T1, transmit(T_sh, ratio, truck.pm.box_efficiency)
+    """(next v, next T, PM propshaft torque): the trapezoidal rule on eqs. (1)-(2), stroke ``x`` held
+    (:func:`hhv_nlp.models.interval.trapezoidal_step`)."""
+    v1, T1, dp0, dp1 = interval.trapezoidal_step(truck, "thermal", v0, T0, x, w_pm, dt, iterations)
+    return v1, T1, _pm_torque(truck, x, ratio, w_pm, dp0, dp1)
 
 
 # Cost added for each step whose next state interpolates between a feasible and an infeasible grid node [g]: far

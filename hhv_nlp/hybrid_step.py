@@ -1,20 +1,25 @@
-"""One interval of the hybrid hydraulics, numeric (simulation): PM displacement for a torque request and the
-accumulator integrated over the interval with that displacement held.
+"""One interval of the hybrid hydraulics for the rule-based simulation: scalar states and the rules' requests
+turned into strokes, on the one interval model of :mod:`hhv_nlp.models.interval`.
 
 The PM sits at the transfer case behind its two-speed box (ratio g, 1 or declutched). Its torque reaches the
-propshaft through the box efficiency, direction aware. The accumulator equations are those of
-``models/accumulator.py``; the fidelity chooses which states move (``isothermal``: T fixed; ``adiabatic``:
-eq. (1) without wall heat, which keeps T on the isentrope; ``thermal``: eq. (1) with wall heat).
+propshaft through the box efficiency, direction aware. The accumulator moves by the interval model's
+trapezoidal rule (the DP's step and the NLPs' defect), solved here to convergence; for ``isothermal`` and
+``adiabatic`` the temperature follows the fidelity's path, for ``thermal`` it is a state (eqs. (1)-(2)).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hhv_nlp.models import accumulator as acc
+from hhv_nlp.models import interval
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import required_input, transmit
 from hhv_nlp.models.powertrain import Truck
+
+# the simulation solves the trapezoidal rule to round-off: at most this many fixed-point passes (it converges
+# in 4-8 on 1 s intervals), stopping once the volume changes by less than STEP_TOL relative
+STEP_ITERATIONS = 40
+STEP_TOL = 1e-14
 
 
 @dataclass
@@ -24,9 +29,9 @@ class HydraulicState:
 
 
 def delta_p(truck: Truck, s: HydraulicState) -> tuple[float, float, float]:
-    """(accumulator pressure, reservoir pressure, pressure difference floored at 1 bar) [Pa]."""
+    """(accumulator pressure, reservoir pressure, their difference) [Pa]."""
     p_a, p_r = (float(z) for z in truck.accumulator_pressures(s.v, s.T))
-    return p_a, p_r, max(p_a - p_r, 1e5)
+    return p_a, p_r, p_a - p_r
 
 
 def shaft_to_prop(truck: Truck, T_shaft: float, ratio: float) -> float:
@@ -45,32 +50,25 @@ def displacement_for_torque(truck: Truck, T_shaft: float, w: float, dp: float) -
     return (max(x, 0.0), max(-x, 0.0))
 
 
-def _rates(truck: Truck, fidelity: str, s: HydraulicState, xp: float, xm: float, w: float) -> tuple[float, float]:
-    _, _, dp = delta_p(truck, s)
-    engaged = 1.0 if (xp + xm) > 0 else 0.0
-    q = float(pm.flow_out(truck.pm, truck.pm_displacement_m3, xp, xm, w, dp, engaged))
-    dv, dT = acc.fidelity_rhs(fidelity, truck.accumulator, truck.thermal, s.v, s.T, q)
-    return float(dv), float(dT)
+def initial_state(truck: Truck, fidelity: str, v: float, T_initial_k: float | None) -> HydraulicState:
+    """The state at gas specific volume ``v``: on the fidelity's path, or (``thermal``) at ``T_initial_k``
+    (default ambient, a soaked truck)."""
+    path = interval.path_temperature(truck, fidelity)
+    if path is not None:
+        return HydraulicState(v, float(path(v)))
+    return HydraulicState(v, float(truck.thermal.ambient_temperature_k if T_initial_k is None else T_initial_k))
 
 
-def integrate(truck: Truck, fidelity: str, s: HydraulicState, xp: float, xm: float, w: float, dt: float,
-              substeps: int = 2) -> HydraulicState:
-    """Classical RK4 over ``dt`` [s] with the displacement held (``substeps`` steps)."""
-    h = dt / substeps
-    v, T = s.v, s.T
-    for _ in range(substeps):
-        k1 = _rates(truck, fidelity, HydraulicState(v, T), xp, xm, w)
-        k2 = _rates(truck, fidelity, HydraulicState(v + 0.5 * h * k1[0], T + 0.5 * h * k1[1]), xp, xm, w)
-        k3 = _rates(truck, fidelity, HydraulicState(v + 0.5 * h * k2[0], T + 0.5 * h * k2[1]), xp, xm, w)
-        k4 = _rates(truck, fidelity, HydraulicState(v + h * k3[0], T + h * k3[1]), xp, xm, w)
-        v += h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        T += h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-    return HydraulicState(v, T)
+def integrate(truck: Truck, fidelity: str, s: HydraulicState, xp: float, xm: float, w: float,
+              dt: float) -> HydraulicState:
+    """The state after ``dt`` [s] with the stroke (``xp`` - ``xm``, clutch engaged where non-zero) held: the
+    interval model's trapezoidal rule, solved to round-off."""
+    v1, T1, _, _ = interval.trapezoidal_step(truck, fidelity, s.v, s.T, xp - xm, w, dt, STEP_ITERATIONS,
+                                             tol=STEP_TOL)
+    return HydraulicState(float(v1), float(T1))
 
 
 def pm_limits(truck: Truck, w_pm: float, ratio: float, dp: float) -> tuple[float, float]:
     """(max motoring, max pumping) torque at the propshaft [N m] at full stroke."""
-    D = truck.pm_displacement_m3
-    t_m = float(pm.shaft_torque(truck.pm, D, 1.0, 0.0, w_pm, dp))
-    t_p = float(pm.shaft_torque(truck.pm, D, 0.0, 1.0, w_pm, dp))
-    return max(shaft_to_prop(truck, t_m, ratio), 0.0), min(shaft_to_prop(truck, t_p, ratio), 0.0)
+    hi, lo = interval.pm_torque_range(truck, w_pm, ratio, dp)
+    return float(hi), float(lo)

@@ -11,9 +11,8 @@ import numpy as np
 
 from hhv_nlp.cycle_summary import base_summary, design_dict, timeseries_frame
 from hhv_nlp.cycles import Cycle
-from hhv_nlp.models import gas
-from hhv_nlp.models import pump_motor as pm
-from hhv_nlp.models.driveline import required_input, transmit
+from hhv_nlp.models import gas, interval
+from hhv_nlp.models.driveline import required_input
 from hhv_nlp.models.engine_path import engine_points_all_gears
 from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.results import Results
@@ -25,23 +24,19 @@ def power_management_results(truck: Truck, cycle: Cycle, task: str, problem_name
                              summary_extra: dict, tables: dict | None = None) -> Results:
     """``soc``, ``v``, ``T_gas``: (N+1,) node states; ``T_pm`` propshaft torque [N m], ``x`` signed stroke,
     ``engaged`` clutch, ``gear`` (0 stopped) and ``fuel_g`` per interval (N,)."""
-    dl = truck.driveline
     N = cycle.n_intervals
-    F = truck.wheel_force(cycle)
-    T_req = dl.propshaft_torque_demand(F)
-    T_eng = T_req - T_pm
+    c = interval.conditions(truck, cycle)
+    F, ratio, pm_gear, w_pm = c.wheel_force_n, c.ratio, c.box, c.w_pm
+    T_eng = c.T_req - T_pm
     w_e_all, T_e_all, T_max_all, _ = engine_points_all_gears(truck, cycle.v_mean, cycle.accel, T_eng)
     g_idx = np.maximum(gear, 1) - 1
     cols = np.arange(N)
     w_e, T_e = w_e_all[g_idx, cols], np.minimum(T_e_all[g_idx, cols], T_max_all[g_idx, cols])
-    ratio, pm_gear, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, dl.propshaft_speed(cycle.v_mean),
-                                            truck.pm_gear_ratio)
     T_sh = np.where(ratio > 0, required_input(T_pm, np.maximum(ratio, 1e-9), truck.pm.box_efficiency), 0.0)
-    T_w_pm = transmit(T_pm, dl.final_drive_ratio, dl.final_drive_efficiency)
-    T_w_req = F * dl.wheel_radius_m
-    brake = np.maximum(-(T_w_req - np.minimum(T_w_pm, 0.0)) * cycle.v_mean / dl.wheel_radius_m, 0.0) * (T_w_req < 0)
+    brake = interval.friction_brake_power(truck, F, cycle.v_mean, T_pm)
     p_acc = gas.pressure(T_gas, v)
     p_res = truck.reservoir.pressure(truck.accumulator, soc)
+    dp = p_acc - p_res
     ts = timeseries_frame(cycle, gears=gear, w_e=w_e, T_e=T_e, fuel_rate=fuel_g / cycle.dt, brake_power=brake,
                           pm_speed_rad_s=np.where(engaged, w_pm, 0.0), pm_torque_nm=T_sh,
                           pm_displacement_fraction=x, pm_gear=pm_gear, accumulator_pressure_pa=p_acc[:-1],
@@ -59,9 +54,8 @@ def power_management_results(truck: Truck, cycle: Cycle, task: str, problem_name
         "max_gas_temperature_k": float(np.max(T_gas)), "min_gas_temperature_k": float(np.min(T_gas)),
         "braking_energy_kj": float(np.sum(np.maximum(-F * cycle.v_mean, 0) * cycle.dt)) / 1e3,
         "friction_brake_energy_kj": float(np.sum(brake * cycle.dt)) / 1e3,
-        # hydraulic energy pumped into the gas: fluid volume in times the pressure difference
-        "regenerated_energy_kj": float(np.sum(np.maximum((v[:-1] - v[1:]) * truck.accumulator.gas_mass_kg, 0.0)
-                                              * (p_acc[:-1] - p_res[:-1]))) / 1e3,
+        "regenerated_energy_kj": float(np.sum(interval.hydraulic_energy_in(truck, v[:-1], v[1:], dp[:-1],
+                                                                            dp[1:]))) / 1e3,
         "pm_motoring_energy_kj": float(np.sum(np.maximum(pm_power, 0) * cycle.dt)) / 1e3,
         "pm_pumping_energy_kj": float(np.sum(np.maximum(-pm_power, 0) * cycle.dt)) / 1e3,
         "engine_energy_kj": e_engine / 1e3,

@@ -16,6 +16,7 @@ import numpy as np
 from hhv_nlp.control.shift import select_gears
 from hhv_nlp.cycle_summary import base_summary, design_dict, timeseries_frame
 from hhv_nlp.cycles import Cycle
+from hhv_nlp.models import interval
 from hhv_nlp.models.engine_path import engine_points_all_gears, gear_feasibility
 from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.results import Results
@@ -75,10 +76,10 @@ def engine_summary(truck: Truck, cycle: Cycle, e: EnginePart, F: np.ndarray) -> 
 def simulate_conventional(truck: Truck, cycle: Cycle, problem_name: str = "", quiet: bool = True) -> Results:
     """Conventional truck with the stock shift schedule; returns the schema of DESIGN §5."""
     t0 = time.perf_counter()
-    F = truck.wheel_force(cycle)
-    T_prop = truck.driveline.propshaft_torque_demand(F)
-    e = engine_part(truck, cycle, T_prop)
-    brake_power = np.maximum(-F * cycle.v_mean, 0.0)
+    c = interval.conditions(truck, cycle)
+    F = c.wheel_force_n
+    e = engine_part(truck, cycle, c.T_req)
+    brake_power = interval.friction_brake_power(truck, F, cycle.v_mean, np.zeros(cycle.n_intervals))
     ts = timeseries_frame(cycle, gears=e.gears, w_e=e.w_e, T_e=e.T_e, fuel_rate=e.fuel_rate,
                           brake_power=brake_power)
     summary = engine_summary(truck, cycle, e, F)
@@ -104,9 +105,9 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
     """
     from hhv_nlp.control.rules import PMLimits, baseline_rules
     from hhv_nlp.hybrid_step import (
-        HydraulicState,
         delta_p,
         displacement_for_torque,
+        initial_state,
         integrate,
         pm_limits,
         prop_to_shaft,
@@ -119,20 +120,16 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
         raise ValueError(f"unknown controller {controller!r}")
     t0 = time.perf_counter()
     N = cycle.n_intervals
-    dl = truck.driveline
     ad = truck.accumulator
-    F = truck.wheel_force(cycle)
-    T_req = dl.propshaft_torque_demand(F)
-    w_prop = dl.propshaft_speed(cycle.v_mean)
-    ratio, pm_gear, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, w_prop, truck.pm_gear_ratio)
-    T_amb = truck.thermal.ambient_temperature_k
-    s = HydraulicState(float(acc.specific_volume_from_soc(ad, soc_initial)),
-                       float(T_initial_k if T_initial_k is not None else T_amb))
+    c = interval.conditions(truck, cycle)
+    F, T_req, ratio, pm_gear, w_pm = c.wheel_force_n, c.T_req, c.ratio, c.box, c.w_pm
+    s = initial_state(truck, fidelity, float(acc.specific_volume_from_soc(ad, soc_initial)), T_initial_k)
+    s0 = s
     v_full, v_empty = acc.soc_bounds_volume(ad)
     cols = {k: np.zeros(N) for k in ("pm_torque_nm", "pm_displacement_fraction", "accumulator_pressure_pa",
                                      "reservoir_pressure_pa", "gas_temperature_k", "gas_specific_volume_m3_kg",
                                      "soc", "pm_prop_torque", "hyd_energy_in")}
-    moving = cycle.v_mean > 1e-3
+    moving = c.moving
     report_every = max(N // 10, 1)
     for k in range(N):
         p_a, p_r, dp = delta_p(truck, s)
@@ -164,8 +161,8 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
             cols["pm_torque_nm"][k] = T_sh
             cols["pm_displacement_fraction"][k] = xp - xm
             cols["pm_prop_torque"][k] = shaft_to_prop(truck, T_sh, ratio[k])
-            # hydraulic energy into the gas: pressure times fluid volume pumped in (negative when motoring)
-            cols["hyd_energy_in"][k] = -dp_mean * (nxt.v - s.v) * ad.gas_mass_kg
+            cols["hyd_energy_in"][k] = float(interval.hydraulic_energy_in(truck, s.v, nxt.v, dp,
+                                                                           delta_p(truck, nxt)[2]))
         else:
             nxt = integrate(truck, fidelity, s, 0.0, 0.0, 0.0, cycle.dt[k]) if fidelity == "thermal" else s
         s = nxt
@@ -173,13 +170,7 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
             print(f"  simulate: {k + 1}/{N} intervals, SOC {float(acc.soc_from_specific_volume(ad, s.v)):.3f}")
     T_eng = T_req - cols["pm_prop_torque"]
     e = engine_part(truck, cycle, T_eng)
-    # friction brakes at the wheels take whatever braking the PM did not absorb
-    T_w_req = F * dl.wheel_radius_m
-    from hhv_nlp.models.driveline import transmit
-
-    T_w_pm = transmit(cols["pm_prop_torque"], dl.final_drive_ratio, dl.final_drive_efficiency)
-    w_w = cycle.v_mean / dl.wheel_radius_m
-    brake_power = np.maximum(-(T_w_req - np.minimum(T_w_pm, 0.0)) * w_w, 0.0) * (T_w_req < 0)
+    brake_power = interval.friction_brake_power(truck, F, cycle.v_mean, cols["pm_prop_torque"])
     pm_power = cols["pm_torque_nm"] * w_pm
     soc_final = _soc(ad, s.v)
     ts = timeseries_frame(cycle, gears=e.gears, w_e=e.w_e, T_e=e.T_e, fuel_rate=e.fuel_rate, brake_power=brake_power,
@@ -192,9 +183,8 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
                           gas_specific_volume_m3_kg=cols["gas_specific_volume_m3_kg"], soc=cols["soc"])
     summary = engine_summary(truck, cycle, e, F)
     dt = cycle.dt
-    regen = float(np.sum(np.maximum(cols["hyd_energy_in"], 0.0))) / 1e3
-    E0 = float(acc.stored_exergy(ad, truck.thermal, float(acc.specific_volume_from_soc(ad, soc_initial)),
-                                 T_initial_k if T_initial_k is not None else T_amb))
+    regen = float(np.sum(cols["hyd_energy_in"])) / 1e3
+    E0 = float(acc.stored_exergy(ad, truck.thermal, s0.v, s0.T))
     E1 = float(acc.stored_exergy(ad, truck.thermal, s.v, s.T))
     corr = charge_neutral_correction(summary, E0 - E1, regen, float(np.sum(np.maximum(-pm_power, 0) * dt)) / 1e3)
     p_all = np.append(cols["accumulator_pressure_pa"], delta_p(truck, s)[0])

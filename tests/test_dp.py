@@ -11,6 +11,7 @@ from hhv_nlp.cycles import Cycle, load_cycle
 from hhv_nlp.models import accumulator as acc
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import required_input
+from hhv_nlp.models.interval import path_temperature
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.ocp.ipopt import SolverFailure
 
@@ -30,6 +31,7 @@ def brute_force(truck, cycle, opts, soc0, soc_f):
     x_grid = np.linspace(-1, 1, opts.stroke_points)
     v_full, v_empty = acc.soc_bounds_volume(truck.accumulator)
     best = np.inf
+    path = path_temperature(truck, "isothermal")
 
     def rec(k, v, cost):
         nonlocal best
@@ -48,8 +50,8 @@ def brute_force(truck, cycle, opts, soc0, soc_f):
             if x == 0.0:
                 v1, T = v, 0.0
             else:
-                v1a, Ta = D.transition(truck, "isothermal", None, np.array([v]), np.array([x]), ratio[k], w_pm[k],
-                                        cycle.dt[k], opts.fixed_point_iterations)
+                v1a, Ta = D.transition(truck, "isothermal", path, np.array([v]), np.array([x]), ratio[k], w_pm[k],
+                                       cycle.dt[k], opts.fixed_point_iterations)
                 v1, T = float(v1a[0]), float(Ta[0])
             if not v_full <= v1 <= v_empty:
                 continue
@@ -162,19 +164,19 @@ def test_pressure_limit_as_a_volume_bound(truck, fidelity):
     path never reaches gives no bound."""
     from hhv_nlp.models import gas
 
-    T_table = acc.isentrope_nodes(truck.accumulator, truck.thermal) if fidelity == "adiabatic" else None
+    path = path_temperature(truck, fidelity)
     v_full, v_empty = acc.soc_bounds_volume(truck.accumulator)
 
     def p(v):
-        return float(gas.pressure(D.gas_temperature_on_path(fidelity, truck, np.array([v]), T_table)[0], v))
+        return float(gas.pressure(path(np.array([v]))[0], v))
 
     p_lim = p(0.5 * (v_full + v_empty))
-    v_lim = D.volume_at_pressure(truck, fidelity, T_table, p_lim)
+    v_lim = D.volume_at_pressure(truck, fidelity, p_lim)
     assert v_full < v_lim < v_empty
     assert p(v_lim) == pytest.approx(p_lim, rel=1e-9)
     assert p(v_lim * (1 - 1e-4)) > p_lim > p(v_lim * (1 + 1e-4))
-    assert D.volume_at_pressure(truck, fidelity, T_table, 1.01 * p(0.98 * v_full)) == 0.0
-    assert D.volume_at_pressure(truck, fidelity, T_table, 0.99 * p(v_empty)) == np.inf  # below the precharge
+    assert D.volume_at_pressure(truck, fidelity, 1.01 * p(0.98 * v_full)) == 0.0
+    assert D.volume_at_pressure(truck, fidelity, 0.99 * p(v_empty)) == np.inf  # below the precharge
 
 
 def test_boundary_cells_of_the_thermal_interpolation_by_hand():

@@ -53,47 +53,52 @@ def test_engine_never_charges_and_pm_regenerates_only_when_braking(thermal_run, 
 
 
 def test_accumulator_volume_balance(hybrid_truck, fmtv_cycle, thermal_run):
-    """Fluid conservation and the reported states. Every interval is integrated again, independently of the
-    simulator (RK4 with 32 steps per interval, all intervals at once), from the state its row reports at its start
-    with the PM control the row reports (stroke, speed; clutch open where the stroke is zero): the end state is the
-    next row's (gas volume, temperature, SOC) and, after the last interval, the summary's final SOC and gas
-    temperature; and the fluid the PM drew from the accumulator over the run (its flow integrated) is the SOC change
-    from soc_initial to soc_final times the fluid capacity. The simulator's own RK4 (two steps per interval) is
-    within 2e-10 of this in gas volume and 1.3e-6 K in temperature per interval, 3e-9 of SOC over the run (measured).
-    Reported states one interval off, one stroke 1 % other than the one integrated, or a final state taken at the
-    last interval's start (1.8e-3 of SOC away here: the run ends pumping) fail it."""
+    """Fluid conservation and the reported states, checked independently of the simulator's code.
+
+    Every interval's reported end state (the next row's; after the last interval the summary's final SOC and gas
+    temperature) satisfies the trapezoidal rule on eqs. (1)-(2) written out here, with the PM control the row
+    reports (stroke, speed; clutch open where the stroke is zero): to round-off in gas volume, 1e-6 K in
+    temperature. The fluid the PM drew over the run (the same rule's flow) is the SOC change times the fluid
+    capacity. And the rule is the interval model's accuracy: against RK4 with 32 steps per interval from each
+    reported start (close to the exact solution), the end states are within 2e-5 in gas volume and 0.1 K
+    (8.7e-6 and 0.048 K measured on the duty cycle: the trapezoidal rule's local error at 1 s). Reported states
+    one interval off, one stroke 1 % other than the one integrated, or a final state taken at the last interval's
+    start fail it."""
     tr, a, th = hybrid_truck, hybrid_truck.accumulator, hybrid_truck.thermal
     s, ts = thermal_run.summary, thermal_run.timeseries
     x = ts.pm_displacement_fraction.to_numpy()
     xp, xm, engaged = np.maximum(x, 0.0), np.maximum(-x, 0.0), (x != 0).astype(float)
     w = ts.pm_speed_rad_s.to_numpy()
-    v, T = ts.gas_specific_volume_m3_kg.to_numpy(), ts.gas_temperature_k.to_numpy()
+    v = np.append(ts.gas_specific_volume_m3_kg.to_numpy(), acc.specific_volume_from_soc(a, s["soc_final"]))
+    T = np.append(ts.gas_temperature_k.to_numpy(), s["final_gas_temperature_k"])
 
-    def rates(y):
-        p_a, p_r = tr.accumulator_pressures(y[0], y[1])
-        q = pm.flow_out(tr.pm, tr.pm_displacement_m3, xp, xm, w, np.maximum(p_a - p_r, 1e5), engaged)
-        dv, dT = acc.fidelity_rhs("thermal", a, th, y[0], y[1], q)
+    def rates(vv, TT):
+        p_a, p_r = tr.accumulator_pressures(vv, TT)
+        q = pm.flow_out(tr.pm, tr.pm_displacement_m3, xp, xm, w, p_a - p_r, engaged)
+        dv, dT = acc.fidelity_rhs("thermal", a, th, vv, TT, q)
         return np.array([dv, dT, q])  # q: fluid drawn from the accumulator [m^3/s]
 
-    steps = 32
-    h = fmtv_cycle.dt / steps
-    y = np.array([v, T, np.zeros_like(v)])
-    for _ in range(steps):
-        k1 = rates(y)
-        k2 = rates(y + 0.5 * h * k1)
-        k3 = rates(y + 0.5 * h * k2)
-        k4 = rates(y + h * k3)
-        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    v1, T1, drawn = y
+    dt = fmtv_cycle.dt
+    f0, f1 = rates(v[:-1], T[:-1]), rates(v[1:], T[1:])
     assert ts.soc.iloc[0] == s["soc_initial"]
     assert v[0] == pytest.approx(acc.specific_volume_from_soc(a, s["soc_initial"]), rel=1e-15)
-    np.testing.assert_allclose(v1[:-1], v[1:], rtol=1e-8, atol=0)
-    np.testing.assert_allclose(T1[:-1], T[1:], rtol=0, atol=1e-4)
-    np.testing.assert_allclose(acc.soc_from_specific_volume(a, v1[:-1]), ts.soc.to_numpy()[1:], rtol=0, atol=1e-8)
-    assert s["soc_final"] == pytest.approx(float(acc.soc_from_specific_volume(a, v1[-1])), abs=1e-8)
-    assert s["final_gas_temperature_k"] == pytest.approx(T1[-1], abs=1e-4)
-    assert drawn.sum() / a.fluid_volume_m3 == pytest.approx(s["soc_initial"] - s["soc_final"], abs=1e-7)
+    np.testing.assert_allclose(v[1:] - v[:-1] - 0.5 * dt * (f0[0] + f1[0]), 0.0, rtol=0, atol=1e-14 * v.max())
+    np.testing.assert_allclose(T[1:] - T[:-1] - 0.5 * dt * (f0[1] + f1[1]), 0.0, rtol=0, atol=1e-6)
+    drawn = 0.5 * dt * (f0[2] + f1[2])
+    assert drawn.sum() / a.fluid_volume_m3 == pytest.approx(s["soc_initial"] - s["soc_final"], abs=1e-12)
     assert np.abs(drawn).sum() > 10 * a.fluid_volume_m3  # the PM moved fluid: the balance is not trivial
+
+    steps = 32
+    h = dt / steps
+    y = np.array([v[:-1], T[:-1]])
+    for _ in range(steps):
+        k1 = rates(*y)[:2]
+        k2 = rates(*(y + 0.5 * h * k1))[:2]
+        k3 = rates(*(y + 0.5 * h * k2))[:2]
+        k4 = rates(*(y + h * k3))[:2]
+        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    np.testing.assert_allclose(y[0], v[1:], rtol=2e-5, atol=0)
+    np.testing.assert_allclose(y[1], T[1:], rtol=0, atol=0.1)
 
 
 def test_fidelities_agree_on_fuel(hybrid_truck, fmtv_cycle, thermal_run):

@@ -51,8 +51,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
-from hhv_nlp.models import pump_motor as pm
-from hhv_nlp.models.driveline import transmit
+from hhv_nlp.models import interval
 from hhv_nlp.models.engine_path import best_gear, strongest_gear
 from hhv_nlp.ocp.clutch_search import ClutchMove, ClutchSearch, Priced, Resolved
 from hhv_nlp.ocp.ipopt import SUCCESS, IpoptResult, SolverFailure
@@ -109,13 +108,7 @@ def engine_fuel_table(nlp: PowerManagementProblem, n_points: int) -> tuple[np.nd
     the smaller PM torques of the best gear's fuel at T_req - T_pm (shares below zero are braked: zero share).
     """
     truck, cycle = nlp.truck, nlp.cycle
-    D, eta = truck.pm_displacement_m3, truck.pm.box_efficiency
-    dp = truck.max_pressure_pa
-    motoring = np.asarray(pm.shaft_torque(truck.pm, D, 1.0, 0.0, nlp.w_pm, dp, 1.0), float)
-    pumping = np.asarray(pm.shaft_torque(truck.pm, D, 0.0, 1.0, nlp.w_pm, dp, 1.0), float)
-    on = nlp.ratio > 0
-    t_hi = np.where(on, np.maximum(np.asarray(transmit(motoring, nlp.ratio, eta), float), 0.0), 0.0)
-    t_lo = np.where(on, np.minimum(np.asarray(transmit(pumping, nlp.ratio, eta), float), 0.0), 0.0)
+    t_hi, t_lo = interval.pm_torque_range(truck, nlp.w_pm, nlp.ratio, interval.max_pressure_difference(truck))
     T = t_lo[:, None] + (t_hi - t_lo)[:, None] * np.linspace(0.0, 1.0, n_points)[None, :]
     T = np.sort(np.concatenate([T, np.zeros((len(T), 1))], axis=1), axis=1)
     n = T.shape[1]

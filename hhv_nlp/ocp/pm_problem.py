@@ -28,7 +28,7 @@ import numpy as np
 
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.models import accumulator as acc
-from hhv_nlp.models import gas
+from hhv_nlp.models import gas, interval
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import transmit
 from hhv_nlp.models.engine_path import best_gear, engine_points_all_gears, gear_feasibility
@@ -156,10 +156,8 @@ class PowerManagementProblem:
         truck, cycle = self.truck, self.cycle
         dl, eng = truck.driveline, truck.engine
         N = cycle.n_intervals
-        T_req = dl.propshaft_torque_demand(truck.wheel_force(cycle))
-        w_prop = dl.propshaft_speed(cycle.v_mean)
-        ratio, box, w_pm = pm.box_selection(truck.pm, truck.pm_displacement_m3, w_prop, truck.pm_gear_ratio)
-        moving = cycle.v_mean > 1e-3
+        c = interval.conditions(truck, cycle)
+        T_req, w_prop, ratio, box, w_pm, moving = c.T_req, c.w_prop, c.ratio, c.box, c.w_pm, c.moving
         # gears excluded whatever the engine delivers: infeasible at zero engine-path torque (speed limits; in the
         # governor range the engine's own inertia and accessories alone can exceed the full-load torque)
         w_e, T_e, T_max, w_in = engine_points_all_gears(truck, cycle.v_mean, cycle.accel, np.zeros(N))
@@ -216,15 +214,13 @@ class PowerManagementProblem:
         return v, T, truck.pressure_difference(v, T), gas.pressure(T, v)
 
     def _rhs(self, s, xp, xm, e, w_pm, truck: Truck | None = None):
-        """(d state/dt, pressure difference) with the stroke held."""
+        """(d state/dt, pressure difference) with the stroke held (:func:`hhv_nlp.models.interval.rates`)."""
         truck = self.truck if truck is None else truck
-        ad = truck.accumulator
         v, T, dp, _ = self._node(s, truck)
-        q = pm.flow_out(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm, dp, e)
-        dsoc = -q / ad.fluid_volume_m3
+        q, _, dT, _ = interval.rates(truck, self.fidelity, v, T, xp, xm, e, w_pm, dp)
+        dsoc = -q / truck.accumulator.fluid_volume_m3
         if self.fidelity != "thermal":
             return dsoc, dp
-        _, dT = acc.rhs(ad, truck.thermal, v, T, q)
         return ca.vertcat(dsoc, dT / truck.thermal.ambient_temperature_k), dp
 
     def _interval_dynamics(self, s0, s1, xp, xm, e, w_pm, dt, truck: Truck | None = None):
