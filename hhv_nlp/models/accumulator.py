@@ -129,6 +129,29 @@ def isentrope_table(d: AccumulatorDesign, th: AccumulatorThermal):
     return SmoothTable("isentrope_T_of_v", [v], T)
 
 
+def isentrope_temperature(d: AccumulatorDesign, th: AccumulatorThermal, v, d_ref: AccumulatorDesign):
+    """Temperature [K] at specific volume ``v`` on the isentrope through the precharge state of design ``d``
+    (numbers or CasADi symbols), from the table of the numeric design ``d_ref`` (:func:`isentrope_table`)
+    corrected to first order in the design.
+
+    With R(d; v, T) = S(d; v, T) - S(d; v_0(d), T_amb) (:func:`system_entropy`) the isentrope is R = 0, so
+    dT/dd = -(dR/dd) / (dS/dT) at fixed v (implicit function theorem). The correction R(d; v, T_ref) -
+    R(d_ref; v, T_ref) vanishes at d = d_ref, so there the value is the table's (what the problem built at
+    ``d_ref`` solves) and the derivative with respect to the design is the isentrope's own.
+    """
+    T_ref = isentrope_table(d_ref, th)(v)
+    if d is d_ref:
+        return T_ref
+    T_amb = th.ambient_temperature_k
+
+    def residual(dd):
+        return (system_entropy(dd, th, v, T_ref)
+                - system_entropy(dd, th, specific_volume_from_soc(dd, 0.0), T_amb))
+
+    dS_dT = (d_ref.gas_mass_kg * gas.cv(T_ref, v) + th.foam_mass_kg * th.foam_cp_j_kgk) / T_ref
+    return T_ref - (residual(d) - residual(d_ref)) / dS_dT
+
+
 def rhs(d: AccumulatorDesign, th: AccumulatorThermal, v, T, flow_out_m3_s):
     """Right-hand sides (dv/dt [m^3/kg/s], dT/dt [K/s]) of eqs. (2) and (1) for the ``thermal`` fidelity."""
     dv = flow_out_m3_s / d.gas_mass_kg

@@ -53,6 +53,19 @@ def conditions(truck: Truck, cycle) -> IntervalConditions:
     return IntervalConditions(F, dl.propshaft_torque_demand(F), w_prop, ratio, box, w_pm, cycle.v_mean > 1e-3)
 
 
+def box_with_stage(truck: Truck, high, low, w_prop):
+    """(box ratio, PM speed [rad/s]) with the box stage held (``high``, ``low``: 1 where that stage is engaged,
+    as chosen at a numeric design by :func:`conditions`) and the truck's own ratio, which may be a symbol."""
+    ratio = high * truck.pm_gear_ratio + low
+    return ratio, ratio * w_prop
+
+
+def idle_fuel_rate(truck: Truck):
+    """Fuel rate [g/s] of the engine idling with the accessories (numbers or a symbolic engine scale)."""
+    eng = truck.engine
+    return eng.fuel_rate(eng.idle_speed_rad_s, truck.accessory_power_w / eng.idle_speed_rad_s, truck.engine_scale)
+
+
 def path_temperature(truck: Truck, fidelity: str) -> Callable[[np.ndarray], np.ndarray] | None:
     """Gas temperature [K] as a function of specific volume on the fidelity's path, numeric: the ambient
     isotherm, or the isentrope through the precharge state (linear between :func:`~hhv_nlp.models.accumulator.

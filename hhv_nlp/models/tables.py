@@ -49,7 +49,13 @@ class SmoothTable:
             raise TypeError(f"table takes {len(self.grids)} inputs, got {len(args)}")
         clamped = [mo.fmin(mo.fmax(a, lo), hi) for a, lo, hi in zip(args, self.lower, self.upper, strict=True)]
         if mo.is_symbolic(*clamped):
-            return self.fun(ca.vertcat(*clamped))
+            cols = [a if mo.is_symbolic(a) else ca.DM(np.asarray(a, dtype=float)) for a in clamped]
+            n = max(c.numel() for c in cols)
+            if n == 1:
+                return self.fun(ca.vertcat(*cols))
+            # a column of n points per input (scalars repeated): one evaluation per point, a column back
+            rows = [ca.repmat(ca.reshape(c, 1, c.numel()), 1, n // c.numel()) for c in cols]
+            return ca.reshape(self.fun(ca.vertcat(*rows)), n, 1)
         arrs = np.broadcast_arrays(*[np.asarray(a, dtype=float) for a in clamped])
         shape = arrs[0].shape
         if arrs[0].size == 0:

@@ -31,6 +31,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from hhv_nlp.models import interval
 from hhv_nlp.models.design import DESIGN_NAMES, Design, truck_with_design
 from hhv_nlp.models.driveline import transmit
 from hhv_nlp.ocp.pm_options import read_warm_start
@@ -79,10 +80,8 @@ class CollocationTranscription(PowerManagementProblem):
         w, Tg = z[5:5 + G], z[5 + G:]
         dt, w_pm, ratio, moving, fuel_idle = p[P_DT], p[P_WPM], p[P_RATIO], p[P_MOVING], p[P_FIDLE]
         if d is not None:
-            box = p[P_BOX_HIGH] * truck.pm_gear_ratio + p[P_BOX_LOW]
-            w_pm, ratio = box * p[P_WPROP], moving * box
-            fuel_idle = eng.fuel_rate(eng.idle_speed_rad_s, truck.accessory_power_w / eng.idle_speed_rad_s,
-                                      truck.engine_scale)
+            box, w_pm = interval.box_with_stage(truck, p[P_BOX_HIGH], p[P_BOX_LOW], p[P_WPROP])
+            ratio, fuel_idle = moving * box, interval.idle_fuel_rate(truck)
         defect, T_sh = self._interval_dynamics(s0, s1, xp, xm, e, w_pm, dt, truck)
         eta = truck.pm.box_efficiency
         fuel_rate, limits = 0.0, []
@@ -157,11 +156,9 @@ class CollocationTranscription(PowerManagementProblem):
         decided by its variable, as :meth:`residuals`) with the six design variables as an input in the order of
         :data:`~hhv_nlp.models.design.DESIGN_NAMES` (Table 1 units), through the same plant model: CasADi
         differentiates them with respect to the design. At this problem's own design they equal ``cost_fun`` and
-        the constraints of :meth:`residuals`. The adiabatic fidelity's isentrope is tabulated for one design, so
-        the design model needs the isothermal or thermal fidelity."""
-        if self.fidelity == "adiabatic":
-            raise ValueError("the design model needs the isothermal or thermal accumulator (the adiabatic "
-                             "fidelity's isentrope is tabulated for the problem's own design)")
+        the constraints of :meth:`residuals`. The adiabatic fidelity's isentrope, tabulated at this problem's
+        design, follows the design to first order (:func:`~hhv_nlp.models.accumulator.isentrope_temperature`):
+        exact value and derivative at this design; the box stage of each interval is this design's."""
         d = ca.SX.sym("design", len(DESIGN_NAMES))
         X, eps, smooth, _, J, g = self._assemble(d)
         mode = ca.vertcat(eps, smooth)

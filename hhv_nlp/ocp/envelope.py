@@ -46,18 +46,23 @@ again for every gear pattern).
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
 from hhv_nlp.models import interval
-from hhv_nlp.models.engine_path import best_gear, strongest_gear
+from hhv_nlp.models.design import DESIGN_NAMES, Design, truck_with_design
+from hhv_nlp.models.engine_path import best_gear, engine_points_all_gears, strongest_gear
+from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.ocp.clutch_search import ClutchMove, ClutchSearch, Priced, Resolved
 from hhv_nlp.ocp.ipopt import SUCCESS, IpoptResult, SolverFailure
 from hhv_nlp.ocp.pm_problem import (
     KNM,
     P_APROP,
+    P_BOX_HIGH,
+    P_BOX_LOW,
     P_FIDLE,
     P_TREQ,
     P_WPROP,
@@ -99,13 +104,15 @@ def lower_hull(t: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.asarray(hull, dtype=int)
 
 
-def engine_fuel_table(nlp: PowerManagementProblem, n_points: int) -> tuple[np.ndarray, np.ndarray]:
+def engine_fuel_table(nlp: PowerManagementProblem, n_points: int, sources: bool = False):
     """(T_pm (N, n) [N m], fuel (N, n) [g]): per interval the cheapest fuel over the gears and the brake for a PM
     propshaft torque T_pm, on ``n_points`` torques between the PM's full pumping and motoring torque at the
     pressure limit, plus T_pm = 0; inf where no gear delivers the engine's share.
 
     The brake lets the engine deliver any share at or above T_req - T_pm, so the fuel is the running minimum over
     the smaller PM torques of the best gear's fuel at T_req - T_pm (shares below zero are braked: zero share).
+    ``sources``: also (w_e, T_e) (N, n), the engine point (speed [rad/s], torque [N m]) whose fuel each entry is,
+    for the table as a function of the engine scale (:class:`FuelHull`).
     """
     truck, cycle = nlp.truck, nlp.cycle
     t_hi, t_lo = interval.pm_torque_range(truck, nlp.w_pm, nlp.ratio, interval.max_pressure_difference(truck))
@@ -113,18 +120,56 @@ def engine_fuel_table(nlp: PowerManagementProblem, n_points: int) -> tuple[np.nd
     T = np.sort(np.concatenate([T, np.zeros((len(T), 1))], axis=1), axis=1)
     n = T.shape[1]
     share = np.maximum(np.repeat(nlp.T_req, n) - T.ravel(), 0.0)
-    rate, _ = best_gear(truck, np.repeat(cycle.v_mean, n), np.repeat(cycle.accel, n), share)
-    fuel = np.minimum.accumulate(rate.reshape(T.shape), axis=1) * cycle.dt[:, None]
-    return T, fuel
+    v_mean, accel = np.repeat(cycle.v_mean, n), np.repeat(cycle.accel, n)
+    rate, gear = best_gear(truck, v_mean, accel, share)
+    rate = rate.reshape(T.shape)
+    fuel = np.minimum.accumulate(rate, axis=1) * cycle.dt[:, None]
+    if not sources:
+        return T, fuel
+    w_e, T_e, _, _ = engine_points_all_gears(truck, v_mean, accel, share)
+    cols = np.arange(len(share))
+    w_e, T_e = w_e[gear - 1, cols].reshape(T.shape), T_e[gear - 1, cols].reshape(T.shape)
+    rows = np.arange(T.shape[0])
+    src = np.zeros(T.shape, dtype=int)  # the table point whose best gear gives each running minimum
+    for j in range(1, n):
+        src[:, j] = np.where(rate[:, j] < rate[rows, src[:, j - 1]], j, src[:, j - 1])
+    return T, fuel, (w_e[rows[:, None], src], T_e[rows[:, None], src])
 
 
-def fuel_hull_rows(nlp: PowerManagementProblem, n_points: int):
-    """The hull of :func:`engine_fuel_table` as rows fuel_k >= a + b T_pm [g, kN m].
+@dataclass(frozen=True)
+class FuelHull:
+    """The rows fuel_k >= a + b T_pm of :func:`fuel_hull_rows` with, for each row, the engine points of the two
+    table points it joins, so that the rows follow the engine scale s (:meth:`rows_at`)."""
 
-    Returns (interval of each row, a, b, lowest PM torque [kN m] at which some gear delivers the engine's share).
-    Raises SolverFailure (``cycle_not_followable``) where no PM torque in the table lets a gear deliver the rest."""
-    T, fuel = engine_fuel_table(nlp, n_points)
-    rows_k, a, b = [], [], []
+    rows_k: np.ndarray  # interval of each row
+    a: np.ndarray  # intercept [g]
+    b: np.ndarray  # slope [g / kN m]
+    t_min: np.ndarray  # (N,) lowest PM torque [kN m] at which some gear delivers the engine's share
+    t_ends: np.ndarray  # (2, rows) PM torque of the row's ends [kN m] (equal for a constant row)
+    w_ends: np.ndarray  # (2, rows) engine speed [rad/s] whose fuel each end is
+    torque_ends: np.ndarray  # (2, rows) engine torque [N m] whose fuel each end is
+    dt: np.ndarray  # (rows,) length of the row's interval [s]
+
+    def rows_at(self, engine, engine_scale):
+        """(a, b) of every row with the engine map scaled by ``engine_scale`` (a number or a CasADi symbol): each
+        end's fuel is the map's at that end's engine point (torque and fuel scale with s; the engine point does
+        not), the row the chord between them. At the scale the hull was built at, the stored (a, b); elsewhere
+        exact while the best gears and the hull's vertices stay those of that scale (to first order in s)."""
+        data = ca.DM if isinstance(engine_scale, ca.SX | ca.MX) else np.asarray  # symbolic: columns
+        span = self.t_ends[1] - self.t_ends[0]
+        slope_of = data(np.where(span == 0, 0.0, 1.0 / np.where(span == 0, 1.0, span)))  # a constant row: 0
+        f0, f1 = (data(self.dt) * engine.fuel_rate(data(self.w_ends[i]), data(self.torque_ends[i]), engine_scale)
+                  for i in (0, 1))
+        b = (f1 - f0) * slope_of
+        return f0 - b * data(self.t_ends[0]), b
+
+
+def fuel_hull(nlp: PowerManagementProblem, n_points: int) -> FuelHull:
+    """The lower convex hull of :func:`engine_fuel_table` per moving interval, as rows fuel_k >= a + b T_pm [g,
+    kN m], with their ends' engine points. Raises SolverFailure (``cycle_not_followable``) where no PM torque in
+    the table lets a gear deliver the rest."""
+    T, fuel, (w_src, Te_src) = engine_fuel_table(nlp, n_points, sources=True)
+    rows_k, a, b, ends = [], [], [], []
     t_min = np.zeros(nlp.cycle.n_intervals)
     for k in np.nonzero(nlp.moving)[0]:
         ok = np.isfinite(fuel[k])
@@ -134,17 +179,33 @@ def fuel_hull_rows(nlp: PowerManagementProblem, n_points: int):
                                 "cycle_not_followable")
         t, first = np.unique(T[k][ok] / KNM, return_index=True)
         f = fuel[k][ok][first]
+        cols = np.nonzero(ok)[0][first]
         v = lower_hull(t, f)
         t_min[k] = t[v[0]]
         if len(v) > 1:
             slope = np.diff(f[v]) / np.diff(t[v])
             intercept = f[v[:-1]] - slope * t[v[:-1]]
+            left, right = v[:-1], v[1:]
         else:  # a single feasible torque (the PM not connected): a constant row
             slope, intercept = np.zeros(1), f[v]
+            left = right = v
+        ends.extend((k, t[i], t[j], cols[i], cols[j]) for i, j in zip(left, right, strict=True))
         rows_k.extend([k] * len(slope))
         a.extend(intercept)
         b.extend(slope)
-    return np.asarray(rows_k, dtype=int), np.asarray(a), np.asarray(b), t_min
+    ends_a = np.array(ends, dtype=float).reshape(-1, 5)
+    kk, ci, cj = ends_a[:, 0].astype(int), ends_a[:, 3].astype(int), ends_a[:, 4].astype(int)
+    return FuelHull(np.asarray(rows_k, dtype=int), np.asarray(a), np.asarray(b), t_min,
+                    np.vstack([ends_a[:, 1], ends_a[:, 2]]), np.vstack([w_src[kk, ci], w_src[kk, cj]]),
+                    np.vstack([Te_src[kk, ci], Te_src[kk, cj]]), nlp.cycle.dt[kk])
+
+
+def fuel_hull_rows(nlp: PowerManagementProblem, n_points: int):
+    """The hull of :func:`engine_fuel_table` as rows fuel_k >= a + b T_pm [g, kN m] (:func:`fuel_hull`).
+
+    Returns (interval of each row, a, b, lowest PM torque [kN m] at which some gear delivers the engine's share)."""
+    h = fuel_hull(nlp, n_points)
+    return h.rows_k, h.a, h.b, h.t_min
 
 
 def braking_segments(T_req: np.ndarray) -> np.ndarray:
@@ -186,12 +247,15 @@ class EnvelopeNLP(PowerManagementProblem):
         self._terminal = (nx * N, KNM * self.options.alpha_kg) if self.options.terminal == "penalty" else None
 
     # ------------------------------------------------------------------ interval models
-    def _hydraulics(self, s0, s1, xp, xm, e, T_pm, w_pm, dt, ratio):
-        """Defect and the PM's inequalities (box hypograph, pressure limit) of one interval; symbolic."""
-        truck = self.truck
-        defect, T_sh = self._interval_dynamics(s0, s1, xp, xm, e, w_pm, dt)
+    def _hydraulics(self, s0, s1, xp, xm, e, T_pm, w_pm, dt, ratio, truck: Truck | None = None):
+        """Defect and the PM's inequalities of one interval, symbolic: T_pm below the box's output of the PM's
+        shaft torque (the two rows are the direction-aware :func:`~hhv_nlp.models.driveline.transmit` as the
+        minimum of its two lines, so the NLP stays smooth) and the pressure limit. ``truck``: this problem's, or
+        the same with a symbolic design (:meth:`design_model`)."""
+        truck = self.truck if truck is None else truck
+        defect, T_sh = self._interval_dynamics(s0, s1, xp, xm, e, w_pm, dt, truck)
         eta = truck.pm.box_efficiency
-        _, _, _, p_gas1 = self._node(s1)
+        _, _, _, p_gas1 = self._node(s1, truck)
         return defect, [T_pm - ratio * eta * T_sh / KNM, T_pm - ratio * T_sh / eta / KNM,
                         (p_gas1 - truck.max_pressure_pa) / 1e7]
 
@@ -212,13 +276,21 @@ class EnvelopeNLP(PowerManagementProblem):
         defect, ineq = self._hydraulics(s0, s1, xp, xm, e, T_pm, q[0], q[1], q[2])
         return ca.Function("smoothed", [s0, s1, z, q], [z[R_F], ca.vertcat(defect, *ineq, xp + xm - 1.0)])
 
-    def _integer_interval(self, gear: int) -> ca.Function:
-        """Interval model in ``gear`` (0: stopped, idle fuel); the clutch is data (q[8])."""
-        truck, dl, eng, nx = self.truck, self.truck.driveline, self.truck.engine, self.nx
-        s0, s1, z, q = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx), ca.SX.sym("z", NZ), ca.SX.sym("q", 9)
+    def _integer_interval(self, gear: int, design: bool = False) -> ca.Function:
+        """Interval model in ``gear`` (0: stopped, idle fuel); the clutch is data (q[8]). ``design``: the six
+        design variables are a further input (:data:`~hhv_nlp.models.design.DESIGN_NAMES` order) and the box
+        ratio, PM speed and idle fuel follow them, the box stage (q[9], q[10]: high, low) held."""
+        d = ca.SX.sym("design", len(DESIGN_NAMES)) if design else None
+        truck = self.truck if d is None else truck_with_design(self.truck, Design.from_vector(d))
+        dl, eng, nx = truck.driveline, truck.engine, self.nx
+        s0, s1, z = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx), ca.SX.sym("z", NZ)
+        q = ca.SX.sym("q", 11 if design else 9)
         xp, xm, T_pm, b, T_g = (z[i] for i in range(NZ))
-        w_pm, dt, ratio, w_prop, a_prop, T_req, f_idle, e = (q[i] for i in (0, 1, 2, 4, 5, 6, 7, 8))
-        defect, ineq = self._hydraulics(s0, s1, xp, xm, e, T_pm, w_pm, dt, ratio)
+        w_pm, dt, ratio, moving, w_prop, a_prop, T_req, f_idle, e = (q[i] for i in range(9))
+        if design:
+            ratio, w_pm = interval.box_with_stage(truck, q[9], q[10], w_prop)
+            ratio, f_idle = moving * ratio, interval.idle_fuel_rate(truck)
+        defect, ineq = self._hydraulics(s0, s1, xp, xm, e, T_pm, w_pm, dt, ratio, truck)
         if gear == 0:
             fuel, balance, limits = dt * f_idle, ca.SX(0.0), [ca.SX(0.0), ca.SX(0.0)]
         else:
@@ -228,7 +300,45 @@ class EnvelopeNLP(PowerManagementProblem):
             balance = T_g + T_pm - b - T_req
             limits = [(T_e - eng.max_torque(w_e, truck.engine_scale)) / KNM,
                       (w_e - eng.high_idle_speed_rad_s) / 100.0 if gear in dl.converter_gears else ca.SX(0.0)]
-        return ca.Function(f"gear{gear}", [s0, s1, z, q], [fuel, ca.vertcat(defect, balance, *ineq, *limits)])
+        inputs = [s0, s1, z, q] + ([d] if design else [])
+        return ca.Function(f"gear{gear}", inputs, [fuel, ca.vertcat(defect, balance, *ineq, *limits)])
+
+    def design_model(self, gears: np.ndarray, engaged: np.ndarray) -> ca.Function:
+        """f(x, design), g(x, design): the integer problem's objective and constraints (:meth:`integer_problem`,
+        same order) for ``gears`` and ``engaged`` fixed, with the six design variables as an input in the order
+        of :data:`~hhv_nlp.models.design.DESIGN_NAMES` (Table 1 units), through the same plant model: CasADi
+        differentiates them with respect to the design. At this problem's own design they are the integer
+        problem's. The box stage of each interval and the adiabatic isentrope are this design's (the isentrope
+        to first order in the design: :func:`~hhv_nlp.models.accumulator.isentrope_temperature`)."""
+        N, nx = self.cycle.n_intervals, self.nx
+        engaged = engaged * (self.ratio > 0)
+        Q = np.vstack([self._integer_data(engaged), self.P[P_BOX_HIGH], self.P[P_BOX_LOW]])
+        nS = nx * (N + 1)
+        X, d = ca.MX.sym("x", nS + NZ * N), ca.MX.sym("design", len(DESIGN_NAMES))
+        S, Z = ca.reshape(X[:nS], nx, N + 1), ca.reshape(X[nS:], NZ, N)
+        fuel, cons, order = 0, [], []
+        for g in range(self.G + 1):
+            ks = np.nonzero(gears == g)[0]
+            if len(ks) == 0:
+                continue
+            ks_list = ks.tolist()
+            F = self._integer_interval(g, design=True).map(len(ks))
+            f_k, c_k = F(S[:, ks_list], S[:, (ks + 1).tolist()], Z[:, ks_list], ca.DM(Q[:, ks]),
+                         ca.repmat(d, 1, len(ks)))
+            fuel = fuel + ca.sum2(f_k)
+            cons.append(c_k)
+            order.extend(ks_list)
+        C = ca.horzcat(*cons)[:, np.argsort(order).tolist()]
+        if self._terminal is not None:
+            j, weight = self._terminal
+            fuel = fuel + weight * (X[j] - self.soc_final) ** 2
+        return ca.Function("design_model", [X, d], [fuel, ca.vec(C)], ["x", "design"], ["f", "g"])
+
+    def _integer_data(self, engaged: np.ndarray) -> np.ndarray:
+        """(9, N) data of the integer interval models: PM speed, dt, box ratio, moving, propshaft speed and
+        acceleration, demand [kN m], idle fuel rate, clutch."""
+        return np.vstack([self.w_pm, self.cycle.dt, self.ratio, self.moving, self.P[P_WPROP], self.P[P_APROP],
+                          self.P[P_TREQ], self.P[P_FIDLE], engaged])
 
     # ------------------------------------------------------------------ bounds and solves
     def _solve(self, problem, lbS, ubS, lbZ, ubZ, S0, Z0, lbg, ubg, what: str, quiet: bool, max_iter: int,
@@ -285,8 +395,7 @@ class EnvelopeNLP(PowerManagementProblem):
         either)."""
         N, nx = self.cycle.n_intervals, self.nx
         engaged = engaged * (self.ratio > 0)
-        Q = np.vstack([self.w_pm, self.cycle.dt, self.ratio, self.moving, self.P[P_WPROP], self.P[P_APROP],
-                       self.P[P_TREQ], self.P[P_FIDLE], engaged])
+        Q = self._integer_data(engaged)
         problem = build_separable(nx, NZ, [(self._integer_models[g], np.nonzero(gears == g)[0])
                                            for g in range(self.G + 1)], Q, None, self._terminal)
         nc = problem.n_constraints

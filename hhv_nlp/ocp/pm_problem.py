@@ -154,7 +154,7 @@ class PowerManagementProblem:
     # ------------------------------------------------------------------ data per interval
     def _parameters(self) -> None:
         truck, cycle = self.truck, self.cycle
-        dl, eng = truck.driveline, truck.engine
+        dl = truck.driveline
         N = cycle.n_intervals
         c = interval.conditions(truck, cycle)
         T_req, w_prop, ratio, box, w_pm, moving = c.T_req, c.w_prop, c.ratio, c.box, c.w_pm, c.moving
@@ -170,8 +170,7 @@ class PowerManagementProblem:
         # fuel and keeps the NLP smooth.
         i_eta = (np.asarray(dl.gear_ratios) * np.asarray(dl.gear_efficiencies))[:, None]
         self.Tg_min = np.where(locked & allowed, np.maximum(-T_e, 0.0) * i_eta, 0.0) / KNM
-        idle_fuel = eng.fuel_rate(eng.idle_speed_rad_s, truck.accessory_power_w / eng.idle_speed_rad_s,
-                                  truck.engine_scale)
+        idle_fuel = interval.idle_fuel_rate(truck)
         P = np.zeros((NP + self.G, N))
         P[P_DT] = cycle.dt
         P[P_TREQ] = np.where(moving, T_req, 0.0) / KNM
@@ -202,7 +201,8 @@ class PowerManagementProblem:
         if self.fidelity == "isothermal":
             return truck.thermal.ambient_temperature_k + 0.0 * v
         if self.fidelity == "adiabatic":
-            return acc.isentrope_table(truck.accumulator, truck.thermal)(v)
+            # the isentrope tabulated at this problem's design; with a symbolic design, to first order in it
+            return acc.isentrope_temperature(truck.accumulator, truck.thermal, v, self.truck.accumulator)
         return theta * truck.thermal.ambient_temperature_k
 
     def _node(self, s, truck: Truck | None = None):
