@@ -15,7 +15,8 @@ from hhv_nlp.cycles import two_launches_cycle
 from hhv_nlp.models.design import DESIGN_NAMES, Design, design_of, truck_with_design
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.ocp.collocation import BenchmarkNLP
-from hhv_nlp.ocp.envelope import EnvelopeNLP, fuel_hull
+from hhv_nlp.ocp.envelope import EnvelopeNLP
+from hhv_nlp.ocp.fuel_envelope import fuel_hull
 from hhv_nlp.ocp.pm_options import BenchmarkOptions, benchmark_options
 
 REL_STEP = 1e-6  # central differences: truncation ~1e-12, round-off ~1e-10 relative at this step

@@ -10,16 +10,8 @@ from solution_checks import assert_integer_solution
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.engine_path import best_gear, engine_points_all_gears, strongest_gear
-from hhv_nlp.ocp.envelope import (
-    I_TG,
-    TG_MARGIN,
-    EnvelopeNLP,
-    braking_segments,
-    engine_fuel_table,
-    fuel_hull_rows,
-    lower_hull,
-    segment_choice,
-)
+from hhv_nlp.ocp.envelope import I_TG, TG_MARGIN, EnvelopeNLP, braking_segments, segment_choice
+from hhv_nlp.ocp.fuel_envelope import engine_fuel_table, fuel_hull_rows, lower_hull
 from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure, nlpsol_ipopt
 from hhv_nlp.ocp.pm_options import BenchmarkOptions
 from hhv_nlp.ocp.pm_problem import KNM, P_APROP, P_WPROP, budget_choice

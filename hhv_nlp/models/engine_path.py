@@ -41,12 +41,19 @@ def gear_feasibility(truck: Truck, w_e, T_e, T_max, w_in):
 def best_gear(truck: Truck, v_mean: np.ndarray, accel: np.ndarray, T_prop: np.ndarray):
     """(fuel rate [g/s], gear 1..n) of the most economical gear that can deliver ``T_prop`` per interval (inf and
     the first gear where none can); the fuel map is evaluated only where the gear can deliver."""
+    rate, gear, _, _ = best_gear_point(truck, v_mean, accel, T_prop)
+    return rate, gear
+
+
+def best_gear_point(truck: Truck, v_mean: np.ndarray, accel: np.ndarray, T_prop: np.ndarray):
+    """:func:`best_gear` and that gear's engine speed [rad/s] and torque [N m]: (rate, gear, w_e, T_e)."""
     w_e, T_e, T_max, w_in = engine_points_all_gears(truck, v_mean, accel, T_prop)
     ok = gear_feasibility(truck, w_e, T_e, T_max, w_in)
     f = np.full(w_e.shape, np.inf)
     f[ok] = truck.engine.fuel_rate(w_e[ok], T_e[ok], truck.engine_scale)
     best = np.argmin(f, axis=0)
-    return f[best, np.arange(f.shape[1])], best + 1
+    cols = np.arange(f.shape[1])
+    return f[best, cols], best + 1, w_e[best, cols], T_e[best, cols]
 
 
 def strongest_gear(truck: Truck, v_mean: np.ndarray, accel: np.ndarray, T_prop: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ from scipy.optimize import brentq
 
 from hhv_nlp.cycles import MPH
 from hhv_nlp.models import accumulator as acc
-from hhv_nlp.models import gas
+from hhv_nlp.models import gas, interval
 from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.driveline import (
     converter_match,
@@ -50,9 +50,8 @@ def pm_force(truck: Truck, x, v, ratio: float, dp):
     """
     dl = truck.driveline
     w_pm = ratio * dl.propshaft_speed(v)
-    T_sh = pm.shaft_torque(truck.pm, truck.pm_displacement_m3, x, 0.0 * x, w_pm, dp, 1.0)
+    T_prop = interval.pm_propshaft_torque(truck, x, 0.0 * x, 1.0, w_pm, dp, ratio)
     q = pm.flow_out(truck.pm, truck.pm_displacement_m3, x, 0.0 * x, w_pm, dp, 1.0)
-    T_prop = transmit(T_sh, ratio, truck.pm.box_efficiency)
     F = transmit(T_prop, dl.final_drive_ratio, dl.final_drive_efficiency) / dl.wheel_radius_m
     return F, q
 

@@ -1,0 +1,84 @@
+"""Interval models compiled to machine code: the same values and derivatives as CasADi's virtual machine, the
+cache reused, and the interpreted fallback where no compiler is found."""
+
+import copy
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from hhv_nlp.cycles import two_launches_cycle
+from hhv_nlp.models.powertrain import build_truck
+from hhv_nlp.ocp.compiled import compiled_derivatives, compiler
+from hhv_nlp.ocp.envelope import EnvelopeNLP
+from hhv_nlp.ocp.pm_options import benchmark_options
+from hhv_nlp.ocp.separable import interval_derivatives
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("HHV_NLP_CACHE", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+@pytest.fixture
+def no_compiler(tmp_path, monkeypatch):
+    empty = tmp_path / "empty_bin"
+    empty.mkdir()
+    monkeypatch.setenv("PATH", str(empty))
+    monkeypatch.delenv("CC", raising=False)
+
+
+def _model():
+    s0, s1, z, q = ca.SX.sym("s0", 1), ca.SX.sym("s1", 1), ca.SX.sym("z", 2), ca.SX.sym("q", 2)
+    f = q[0] * ca.exp(z[0]) + z[1] ** 2
+    c = ca.vertcat(s1 - s0 - q[1] * ca.sin(z[0]) * z[1], z[0] * z[1] - s0 ** 3)
+    return interval_derivatives(ca.Function("m", [s0, s1, z, q], [f, c]), 1, 2, 2)
+
+
+@pytest.mark.skipif(compiler() is None, reason="needs a C compiler (the fallback is tested below)")
+def test_compiled_model_is_the_interpreted_one_and_is_cached(cache):
+    d = _model()
+    (c,), report = compiled_derivatives([d])
+    assert report.compiled == 1 and report.cached == 0 and report.interpreted == 0
+    assert isinstance(c.hessian, ca.Function) and c.hessian.class_name() == "External"
+    rng = np.random.default_rng(1)
+    w, q, lam = rng.normal(size=4), rng.normal(size=2), rng.normal(size=2)
+    for a, b in ((d.values(w, q), c.values(w, q)), ([d.gradient(w, q)], [c.gradient(w, q)]),
+                 ([d.jacobian(w, q)], [c.jacobian(w, q)]), ([d.hessian(w, q, lam, 0.7)], [c.hessian(w, q, lam, 0.7)])):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_allclose(np.asarray(y), np.asarray(x), rtol=1e-13, atol=1e-14)
+    # the compiled values can be differentiated (nlpsol does so when it is created)
+    W = ca.MX.sym("W", 4)
+    g = ca.Function("g", [W], [ca.gradient(c.values(W, q)[0], W)])(w)
+    np.testing.assert_allclose(np.asarray(g).ravel(), np.asarray(d.gradient(w, q)).ravel(), rtol=1e-13)
+    (_,), again = compiled_derivatives([_model()])
+    assert again.cached == 1 and again.compiled == 0
+    assert len(list(cache.glob("interval_*.so"))) == 1
+
+
+def test_without_a_compiler_the_models_stay_interpreted(cache, no_compiler):
+    d = _model()
+    (c,), report = compiled_derivatives([d])
+    assert report.interpreted == 1 and report.compiled == 0 and "no C compiler" in report.reason
+    assert c is d
+
+
+@pytest.mark.skipif(compiler() is None, reason="needs a C compiler")
+def test_envelope_method_gives_the_same_result_compiled_and_interpreted(fmtv_vehicle, cache, monkeypatch, tmp_path):
+    truck = build_truck(copy.deepcopy(fmtv_vehicle), fmtv_vehicle["design"])
+    cycle = two_launches_cycle()
+    fast = EnvelopeNLP(truck, cycle, "adiabatic", 0.3, 0.3, benchmark_options("envelope"))
+    assert fast.compile_report.interpreted == 0
+    a = fast.solve()
+    empty = tmp_path / "no_bin"
+    empty.mkdir()
+    monkeypatch.setenv("PATH", str(empty))
+    monkeypatch.delenv("CC", raising=False)
+    slow = EnvelopeNLP(truck, cycle, "adiabatic", 0.3, 0.3, benchmark_options("envelope"))
+    r = slow.compile_report
+    assert r.interpreted == fast.compile_report.compiled + fast.compile_report.cached > 0
+    b = slow.solve()
+    assert b.total_cost == pytest.approx(a.total_cost, rel=1e-9)
+    np.testing.assert_array_equal(b.gear, a.gear)
+    assert any("virtual machine" in n for n in b.notes) and not any("virtual machine" in n for n in a.notes)
