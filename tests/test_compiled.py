@@ -9,7 +9,7 @@ import pytest
 
 from hhv_nlp.cycles import two_launches_cycle
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.compiled import compiled_derivatives, compiler
+from hhv_nlp.ocp.compiled import MIN_INTERVALS, compiled_derivatives, compiler
 from hhv_nlp.ocp.envelope import EnvelopeNLP
 from hhv_nlp.ocp.pm_options import benchmark_options
 from hhv_nlp.ocp.separable import interval_derivatives
@@ -64,21 +64,24 @@ def test_without_a_compiler_the_models_stay_interpreted(cache, no_compiler):
     assert c is d
 
 
+@pytest.mark.slow  # two envelope solves on 600 intervals
 @pytest.mark.skipif(compiler() is None, reason="needs a C compiler")
-def test_envelope_method_gives_the_same_result_compiled_and_interpreted(fmtv_vehicle, cache, monkeypatch, tmp_path):
+def test_envelope_method_gives_the_same_result_compiled_and_interpreted(fmtv_vehicle, fmtv_cycle, cache, monkeypatch,
+                                                                       tmp_path):
     truck = build_truck(copy.deepcopy(fmtv_vehicle), fmtv_vehicle["design"])
-    cycle = two_launches_cycle()
-    fast = EnvelopeNLP(truck, cycle, "adiabatic", 0.3, 0.3, benchmark_options("envelope"))
-    assert fast.compile_report.interpreted == 0
+    cycle = fmtv_cycle.window(0, MIN_INTERVALS + 100)  # long enough to be compiled
+    fast = EnvelopeNLP(truck, cycle, "adiabatic", 0.5, 0.5, benchmark_options("envelope"))
+    assert fast.compile_report.interpreted == 0 and fast.compile_report.compiled > 0
     a = fast.solve()
     empty = tmp_path / "no_bin"
     empty.mkdir()
     monkeypatch.setenv("PATH", str(empty))
     monkeypatch.delenv("CC", raising=False)
-    slow = EnvelopeNLP(truck, cycle, "adiabatic", 0.3, 0.3, benchmark_options("envelope"))
-    r = slow.compile_report
-    assert r.interpreted == fast.compile_report.compiled + fast.compile_report.cached > 0
+    slow = EnvelopeNLP(truck, cycle, "adiabatic", 0.5, 0.5, benchmark_options("envelope"))
+    assert slow.compile_report.interpreted == fast.compile_report.compiled
     b = slow.solve()
     assert b.total_cost == pytest.approx(a.total_cost, rel=1e-9)
     np.testing.assert_array_equal(b.gear, a.gear)
     assert any("virtual machine" in n for n in b.notes) and not any("virtual machine" in n for n in a.notes)
+    short = EnvelopeNLP(truck, two_launches_cycle(), "adiabatic", 0.3, 0.3, benchmark_options("envelope"))
+    assert short.compile_report is None  # a short cycle stays in the virtual machine: nothing to note

@@ -7,8 +7,9 @@ system's C compiler evaluate about 4x faster. Compiling takes about 1 s per inte
 libraries are kept in a cache keyed by a hash of their source: the interval models depend on the truck, its
 design and the fidelity, not on the cycle, so a second run of the same truck on any cycle compiles nothing.
 
-Where no C compiler is found, or a compile fails, the models stay in the virtual machine (the same values; a
-note says so). ``HHV_NLP_CACHE`` sets the cache folder (default ``~/.cache/hhv_nlp``).
+Problems of at least MIN_INTERVALS intervals are compiled. Where no C compiler is found, or a compile fails, the
+models stay in the virtual machine (the same values; a note says so). ``HHV_NLP_CACHE`` sets the cache folder
+(default ``~/.cache/hhv_nlp/compiled``).
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ import casadi as ca
 
 from hhv_nlp.ocp.separable import IntervalDerivatives
 
+# compiling costs about 1 s per interval model (once per truck, design and fidelity); it pays off on whole cycles,
+# while a short cycle's solve takes seconds in the virtual machine
+MIN_INTERVALS = 500
 CFLAGS = ("-O1", "-shared", "-fPIC")  # -O1: 4x the virtual machine's speed; -O2/-O3 compile longer, run no faster
 COMPILE_TIMEOUT_S = 300.0
 

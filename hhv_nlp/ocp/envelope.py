@@ -56,7 +56,7 @@ from hhv_nlp.models.design import DESIGN_NAMES, Design, truck_with_design
 from hhv_nlp.models.engine_path import strongest_gear
 from hhv_nlp.models.powertrain import Truck
 from hhv_nlp.ocp.clutch_search import ClutchMove, ClutchSearch, Priced, Resolved
-from hhv_nlp.ocp.compiled import compiled_derivatives
+from hhv_nlp.ocp.compiled import MIN_INTERVALS, compiled_derivatives
 from hhv_nlp.ocp.fuel_envelope import fuel_hull_rows
 from hhv_nlp.ocp.ipopt import SUCCESS, IpoptResult, SolverFailure
 from hhv_nlp.ocp.pm_problem import (
@@ -126,7 +126,9 @@ class EnvelopeNLP(PowerManagementProblem):
             models.append(interval_derivatives(self._smoothed_interval(), nx, NZ, 5))
         models += [interval_derivatives(self._integer_interval(g), nx, NZ, 9) for g in range(self.G + 1)]
         t0 = time.perf_counter()
-        models, self.compile_report = compiled_derivatives(models)
+        self.compile_report = None  # a short cycle: the virtual machine
+        if N >= MIN_INTERVALS:
+            models, self.compile_report = compiled_derivatives(models)
         self.compile_seconds = time.perf_counter() - t0
         self._relaxed_model = models[0]
         self._smoothed_model = models[1] if self.options.envelope_smoothing else None
@@ -342,7 +344,9 @@ class EnvelopeNLP(PowerManagementProblem):
         or every rounding's integer solve does; a fallback or a failed search move is recorded in ``notes``."""
         self.notes, self.failed_seconds = [], 0.0
         r = self.compile_report
-        if r.interpreted:
+        if r is None:
+            pass
+        elif r.interpreted:
             self.note(f"{r.interpreted} interval models evaluated by CasADi's virtual machine ({r.reason}): "
                       "the same results, about 2x the solve time", quiet)
         elif not quiet:
