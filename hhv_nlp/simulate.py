@@ -98,8 +98,9 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
     """Hybrid truck with a rule-based controller over the cycle (backward-facing, accumulator forward in time).
 
     Pass 1 (loop over time): the rules ask for a PM torque, the displacement that gives it is found at the
-    interval's starting pressure, the accumulator is integrated over the interval with that displacement held
-    (RK4), and the displacement is reduced by bisection where SOC would leave [0, 1] or the pressure would pass
+    interval's starting pressure, the accumulator moves over the interval with that displacement held (the
+    interval model's trapezoidal rule, :mod:`hhv_nlp.models.interval`), and the displacement is reduced by
+    regula falsi / bisection where SOC would leave [0, 1] or the pressure would pass
     its limit. The PM torque delivered is taken at the interval's mean pressure difference (torque is linear in
     it). Pass 2 (vectorised): the engine meets what is left, with the stock shift schedule.
     """

@@ -2,13 +2,14 @@
 
 The same optimal-control problem as the collocation method, :mod:`hhv_nlp.ocp.collocation` (same data and
 hydraulics of an interval, :class:`~hhv_nlp.ocp.pm_problem.PowerManagementProblem`; same states, transcription,
-terminal condition), solved another way, in about a minute on the duty cycle instead of the collocation method's
+terminal condition), solved another way, in under a minute on the duty cycle instead of the collocation method's
 hours; the default method (its settings internal, the same on every cycle):
 
 1. relaxed: per interval the engine side depends on the PM's propshaft torque T_pm alone (the cycle fixes speed
    and demand), so its cheapest fuel over the gears and the friction brake, F_k(T_pm), is tabulated once on
    ``envelope_torque_points`` torques over the PM's range (the DP's state-independent engine part) and replaced
-   by its lower convex hull: fuel_k >= a_kj + b_kj T_pm, a few linear rows per interval. With the clutch relaxed
+   by its lower convex hull: fuel_k >= a_kj + b_kj T_pm, a few linear rows per interval
+   (:mod:`hhv_nlp.ocp.fuel_envelope`). With the clutch relaxed
    as in the collocation method (x+ + x- <= e, losses weighted by e) this is the time-sharing relaxation of the
    gear and clutch choice, convex on the engine side, with 5 controls per interval instead of 5 + 2 x 7. IPOPT
    solves it from a flat start in about 60 iterations; its cost is the relaxed bound (``relaxed_cost_g``; on the
@@ -40,7 +41,9 @@ hours; the default method (its settings internal, the same on every cycle):
 
 Both NLPs are posed through :mod:`hhv_nlp.ocp.separable`: the interval models are differentiated once and the
 whole problem's derivatives assembled, so posing an NLP takes under a second (the integer problem is posed
-again for every gear pattern).
+again for every gear pattern). On a cycle of MIN_INTERVALS intervals or more the interval models are compiled
+(:mod:`hhv_nlp.ocp.compiled`, cached on disk). :meth:`EnvelopeNLP.design_model` is the integer problem with the
+design as an input.
 """
 
 from __future__ import annotations
