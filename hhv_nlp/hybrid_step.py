@@ -51,8 +51,9 @@ def displacement_for_torque(truck: Truck, T_shaft: float, w: float, dp: float) -
 
 
 def initial_state(truck: Truck, fidelity: str, v: float, T_initial_k: float | None) -> HydraulicState:
-    """The state at gas specific volume ``v``: on the fidelity's path, or (``thermal``) at ``T_initial_k``
-    (default ambient, a soaked truck)."""
+    """The state at gas specific volume ``v``: on the fidelity's path (``isothermal``, ``adiabatic``: the
+    temperature is the path's, ``T_initial_k`` does not apply), or (``thermal``) at ``T_initial_k`` (default
+    ambient, a soaked truck)."""
     path = interval.path_temperature(truck, fidelity)
     if path is not None:
         return HydraulicState(v, float(path(v)))

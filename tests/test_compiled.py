@@ -2,6 +2,11 @@
 cache reused, and the interpreted fallback where no compiler is found."""
 
 import copy
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -55,6 +60,30 @@ def test_compiled_model_is_the_interpreted_one_and_is_cached(cache):
     (_,), again = compiled_derivatives([_model()])
     assert again.cached == 1 and again.compiled == 0
     assert len(list(cache.glob("interval_*.so"))) == 1
+
+
+@pytest.mark.skipif(compiler() is None, reason="needs a C compiler")
+def test_a_cached_library_that_does_not_load_is_compiled_again(cache):
+    """A cached library that does not load (truncated by a full disk, built elsewhere) is compiled again; in a new
+    process, since one that has loaded a library keeps it under its name."""
+    compiled_derivatives([_model()])
+    (lib,) = cache.glob("interval_*.so")
+    lib.write_bytes(b"not a shared library")
+    code = ("import json, sys; sys.path.insert(0, sys.argv[1]); from test_compiled import _model; "
+            "from hhv_nlp.ocp.compiled import compiled_derivatives; (c,), r = compiled_derivatives([_model()]); "
+            "print(json.dumps([r.compiled, r.cached, r.interpreted, c.hessian.class_name()]))")
+    out = subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent)], capture_output=True, text=True,
+                         check=True, env={**os.environ, "HHV_NLP_CACHE": str(cache)})
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == [1, 0, 0, "External"]
+    assert lib.read_bytes() != b"not a shared library"  # replaced by the library compiled again
+
+
+def test_a_failing_compiler_leaves_the_models_interpreted(cache, monkeypatch):
+    monkeypatch.setenv("CC", "false")  # a compiler that fails every compile
+    (c,), report = compiled_derivatives([_model()])
+    assert report.interpreted == 1 and report.compiled == 0 and report.reason.startswith("compile failed")
+    assert c.hessian.class_name() != "External"
+    assert not list(cache.glob("interval_*.so"))
 
 
 def test_without_a_compiler_the_models_stay_interpreted(cache, no_compiler):

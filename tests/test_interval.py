@@ -74,13 +74,17 @@ def test_trapezoidal_step_solves_its_rule_and_converges_at_third_order(truck, fi
 
 
 def test_declutched_step_moves_only_by_wall_heat(truck):
+    """Stroke 0 is the declutched unit, even with its shaft turning: no leakage, the volume held; the thermal
+    state still cools by wall heat (an engaged unit at zero stroke would leak)."""
     a = truck.accumulator
     v0 = float(acc.specific_volume_from_soc(a, 0.6))
     for fidelity in ("isothermal", "adiabatic"):
-        v1, _, _, _ = interval.trapezoidal_step(truck, fidelity, v0, 300.0, 0.0, 0.0, 1.0, 4)
+        v1, _, _, _ = interval.trapezoidal_step(truck, fidelity, v0, 300.0, 0.0, 250.0, 1.0, 4)
         assert v1 == v0
-    v1, T1, _, _ = interval.trapezoidal_step(truck, "thermal", v0, 360.0, 0.0, 0.0, 1.0, 4)
+    v1, T1, _, _ = interval.trapezoidal_step(truck, "thermal", v0, 360.0, 0.0, 250.0, 1.0, 4)
     assert v1 == v0 and 300.0 < T1 < 360.0  # a hot gas cools towards ambient at constant volume
+    engaged = interval.rates(truck, "isothermal", v0, 300.0, 0.0, 0.0, 1.0, 250.0)[0]
+    assert engaged > 0.0  # the same unit engaged at zero stroke draws its leakage
 
 
 def test_pm_torque_range_is_full_stroke_through_the_box(truck):

@@ -7,8 +7,8 @@ interval's two node states, and the PM's torque is taken at the interval's mean 
 
 - :func:`rates`: the accumulator's right-hand side with the PM's flow, and the pressure difference;
 - :func:`trapezoidal_step`: the next state, by fixed-point iteration of the trapezoidal rule (simulation and
-  DP, numeric and vectorised over states and strokes); the NLPs impose the same rule as a defect
-  (:func:`hhv_nlp.ocp.transcription.interval_defect` on :func:`rates`);
+  DP, numeric and vectorised over states and strokes); the NLPs impose the same rule as a defect with their
+  default ``trapezoidal`` transcription (:func:`hhv_nlp.ocp.transcription.interval_defect` on :func:`rates`);
 - :func:`pm_propshaft_torque`, :func:`pm_torque_range`: the PM's torque at the propshaft through the box;
 - :func:`friction_brake_power`, :func:`hydraulic_energy_in`: the energy books of a run, one definition for every
   solver's results.
@@ -69,7 +69,8 @@ def idle_fuel_rate(truck: Truck):
 def path_temperature(truck: Truck, fidelity: str) -> Callable[[np.ndarray], np.ndarray] | None:
     """Gas temperature [K] as a function of specific volume on the fidelity's path, numeric: the ambient
     isotherm, or the isentrope through the precharge state (linear between :func:`~hhv_nlp.models.accumulator.
-    isentrope_nodes`, within 1e-4 K of the NLPs' B-spline through the same nodes); None for ``thermal``, whose
+    isentrope_nodes`; it and the NLPs' B-spline through the same nodes are each within 1e-4 K of the exact
+    isentrope, so within 2e-4 K of each other); None for ``thermal``, whose
     temperature is a state."""
     if fidelity == "isothermal":
         T_amb = truck.thermal.ambient_temperature_k
@@ -107,8 +108,9 @@ def trapezoidal_step(truck: Truck, fidelity: str, v0, T0, x, w_pm, dt, iteration
 
     The clutch is engaged where ``x`` != 0. For ``isothermal`` and ``adiabatic`` the temperature follows the
     path (``path``: :func:`path_temperature`, built once by the caller). ``dp0``: the pressure difference at the
-    start if known. Returns (v1, T1, dp0, dp1): the end state and the pressure differences at both ends (the
-    PM's torque over the interval is taken at their mean, :func:`pm_propshaft_torque`).
+    start if known. Returns (v1, T1, dp0, dp1): the end state, the pressure difference at the start, and dp1 that
+    of the last iterate before the final update (the fixed-point iteration's own end value: 3e-4 relative from
+    the end state's after one pass, 5e-7 after two; the DP takes the PM's torque at the mean of dp0 and dp1).
     """
     thermal = fidelity == "thermal"
     if not thermal and path is None:
@@ -123,9 +125,10 @@ def trapezoidal_step(truck: Truck, fidelity: str, v0, T0, x, w_pm, dt, iteration
         v1c = np.clip(v1, 1e-6, None)  # an explicit step far past empty/full: kept physical, rejected later
         _, dv1, dT1, dp1 = rates(truck, fidelity, v1c, T1, xp, xm, e, w_pm)
         v_new = v0 + 0.5 * dt * (dv0 + dv1)
-        T1 = T0 + 0.5 * dt * (dT0 + dT1) if thermal else path(np.clip(v_new, 1e-6, None))
-        change = np.max(np.abs(v_new - v1) / np.abs(v0)) if tol > 0 else np.inf
-        v1 = v_new
+        T_new = T0 + 0.5 * dt * (dT0 + dT1) if thermal else path(np.clip(v_new, 1e-6, None))
+        change = (max(np.max(np.abs(v_new - v1) / np.abs(v_new)), np.max(np.abs(T_new - T1) / np.abs(T_new)))
+                  if tol > 0 else np.inf)
+        v1, T1 = v_new, T_new
         if change < tol:
             break
     return v1, T1, dp0, dp1

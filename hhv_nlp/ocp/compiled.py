@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
+import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
@@ -67,12 +69,23 @@ def _source(d: IntervalDerivatives) -> str:
     return cg.dump()
 
 
-def _library(source: str, cc: str) -> tuple[Path, bool]:
-    """(path of the shared library of ``source``, whether it was in the cache); compiles it if needed."""
-    key = hashlib.sha256("\0".join([source, cc, *CFLAGS, ca.__version__]).encode()).hexdigest()[:32]
+def _compiler_identity(cc: str) -> str:
+    """The first line of ``cc --version`` (which compiler, which version), or the name where it prints none."""
+    try:
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        return cc
+    return (out.splitlines() or [cc])[0]
+
+
+def _library(source: str, cc: str, identity: str, fresh: bool = False) -> tuple[Path, bool]:
+    """(path of the shared library of ``source``, whether it was in the cache); compiles it if needed, or always
+    with ``fresh`` (a cached library that did not load)."""
+    key = hashlib.sha256("\0".join([source, identity, sys.platform, platform.machine(), *CFLAGS,
+                                     ca.__version__]).encode()).hexdigest()[:32]
     folder = cache_dir()
     lib = folder / f"interval_{key}.so"
-    if lib.exists():
+    if lib.exists() and not fresh:
         return lib, True
     folder.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
@@ -98,31 +111,55 @@ def compiled_derivatives(models: list[IntervalDerivatives]) -> tuple[list[Interv
     if cc is None:
         report.interpreted, report.reason = len(models), "no C compiler found"
         return list(models), report
-    sources = [_source(d) for d in models]
+    try:
+        sources = [_source(d) for d in models]
+    except RuntimeError as err:  # CasADi could not write a model as C
+        report.interpreted, report.reason = len(models), f"code generation failed: {_first_line(err)}"
+        return list(models), report
+    identity = _compiler_identity(cc)
 
-    def build(src: str):
+    def build(src: str, fresh: bool = False):
         try:
-            return _library(src, cc)
-        except (OSError, subprocess.SubprocessError) as err:
-            return err
+            return _library(src, cc, identity, fresh)
+        except subprocess.CalledProcessError as err:
+            return RuntimeError(f"compile failed: {_first_line(err.stderr or err)}")
+        except (OSError, RuntimeError, subprocess.SubprocessError) as err:  # no cache folder, no home, timeout
+            return RuntimeError(f"compile failed: {_first_line(err)}")
 
-    with ThreadPoolExecutor(max_workers=max(1, min(len(models), os.cpu_count() or 1))) as pool:
+    with ThreadPoolExecutor(max_workers=max(1, min(len(models), _cores()))) as pool:
         built = list(pool.map(build, sources))
     out = []
-    for d, b in zip(models, built, strict=True):
-        if isinstance(b, Exception):
+    for d, src, b in zip(models, sources, built, strict=True):
+        loaded = None
+        for attempt in range(2):
+            if isinstance(b, Exception):
+                break
+            lib, hit = b
+            try:
+                loaded = _load(d, lib)
+                break
+            except RuntimeError as err:  # a cached library that does not load (truncated, another machine's)
+                b = RuntimeError(f"compiled model did not load: {_first_line(err)}")
+                if attempt == 0:
+                    b = build(src, fresh=True)
+        if loaded is None:
             out.append(d)
             report.interpreted += 1
-            report.reason = f"compile failed: {b}"
+            report.reason = str(b)
             continue
-        lib, hit = b
-        try:
-            out.append(_load(d, lib))
-        except RuntimeError as err:  # a library that does not load (e.g. truncated by a full disk)
-            out.append(d)
-            report.interpreted += 1
-            report.reason = f"compiled model did not load: {err}"
-            continue
+        out.append(loaded)
         report.cached += hit
         report.compiled += not hit
     return out, report
+
+
+def _cores() -> int:
+    """The cores this process may use (its affinity where the system reports one)."""
+    affinity = getattr(os, "sched_getaffinity", None)
+    return len(affinity(0)) if affinity else (os.cpu_count() or 1)
+
+
+def _first_line(err) -> str:
+    text = err.decode(errors="replace") if isinstance(err, bytes) else str(err)
+    lines = [ln for ln in text.strip().splitlines() if ln.strip()]
+    return lines[0][:200] if lines else type(err).__name__
