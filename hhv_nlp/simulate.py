@@ -153,7 +153,8 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
                                                       v_full, v_empty)
         T_sh = 0.0
         if xp + xm > 0:
-            dp_mean = 0.5 * (dp + delta_p(truck, nxt)[2])
+            dp_end = delta_p(truck, nxt)[2]
+            dp_mean = 0.5 * (dp + dp_end)
             T_sh = float(pm.shaft_torque(truck.pm, truck.pm_displacement_m3, xp, xm, w_pm[k], dp_mean))
             if xp > 0 and T_sh <= 0.0:
                 # limited to a stroke where the losses exceed the motor torque: declutch instead of dragging
@@ -162,8 +163,7 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
             cols["pm_torque_nm"][k] = T_sh
             cols["pm_displacement_fraction"][k] = xp - xm
             cols["pm_prop_torque"][k] = shaft_to_prop(truck, T_sh, ratio[k])
-            cols["hyd_energy_in"][k] = float(interval.hydraulic_energy_in(truck, s.v, nxt.v, dp,
-                                                                           delta_p(truck, nxt)[2]))
+            cols["hyd_energy_in"][k] = float(interval.hydraulic_energy_in(truck, s.v, nxt.v, dp, dp_end))
         else:
             nxt = integrate(truck, fidelity, s, 0.0, 0.0, 0.0, cycle.dt[k]) if fidelity == "thermal" else s
         s = nxt

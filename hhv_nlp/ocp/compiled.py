@@ -23,6 +23,7 @@ import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -69,6 +70,7 @@ def _source(d: IntervalDerivatives) -> str:
     return cg.dump()
 
 
+@lru_cache(maxsize=8)
 def _compiler_identity(cc: str) -> str:
     """The first line of ``cc --version`` (which compiler, which version), or the name where it prints none."""
     try:
