@@ -211,12 +211,27 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _interrupt_code(exc: BaseException) -> int | None:
+    """The exit code when ``exc`` ends a run stopped by a signal, else None.
+
+    A signal that lands while a C extension (CasADi, NumPy) runs may come back as that library's own error
+    (a ``SystemError`` carrying our exception), so any exception after a recorded signal counts as the stop."""
+    if isinstance(exc, interrupts.Interrupted):
+        return exc.exit_code
+    if isinstance(exc, KeyboardInterrupt):
+        return 130
+    signum = interrupts.received()
+    return None if signum is None else 128 + signum
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         with interrupts.handled():
             return _run(argv)
-    except (interrupts.Interrupted, KeyboardInterrupt) as exc:
-        code = exc.exit_code if isinstance(exc, interrupts.Interrupted) else 130
+    except BaseException as exc:
+        code = _interrupt_code(exc)
+        if code is None:
+            raise
         name = "SIGTERM" if code == 143 else "SIGINT"
         print(f"interrupted by {name}: stopped, nothing written (an earlier result is left as it was)",
               file=sys.stderr)
@@ -236,9 +251,11 @@ def _run(argv: list[str] | None) -> int:
     try:
         return args.func(args)
     except ProblemError as exc:
+        interrupts.check()  # an error a signal provoked is the signal's stop, not bad input
         print(f"error: {_line(exc)}", file=sys.stderr)
         return EXIT_INPUT
     except SolverFailure as exc:
+        interrupts.check()
         print(f"solver failure: {_line(exc)}", file=sys.stderr)
         return EXIT_SOLVER
 

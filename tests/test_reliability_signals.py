@@ -97,3 +97,33 @@ def test_sigint_at_start_up(tmp_path, earlier, delay_s):
     rest, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in err, err[-2000:]
     assert (earlier / "summary.json").read_bytes() == before
+
+
+def test_a_signal_that_a_library_turns_into_its_own_error_still_stops_the_run(monkeypatch, capsys):
+    """A SIGINT landing inside a C extension's call can surface as that library's ``SystemError`` (seen from
+    CasADi's ``__array__``); the run must still end as interrupted: exit 130, one line, no traceback."""
+    import hhv_nlp.cli as cli
+
+    def run_in_library(argv):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)  # the handler raises here
+        except BaseException as exc:
+            raise SystemError("<method 'get' of 'dict' objects> returned a result with an exception set") from exc
+        raise AssertionError("the signal was not delivered")
+
+    monkeypatch.setattr(cli, "_run", run_in_library)
+    assert cli.main(["validate", "x.yaml"]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("interrupted by SIGINT: stopped, nothing written")
+
+
+def test_an_error_without_a_signal_is_not_taken_for_an_interrupt(monkeypatch):
+    import hhv_nlp.cli as cli
+
+    def failing(argv):
+        raise SystemError("a library's own failure")
+
+    monkeypatch.setattr(cli, "_run", failing)
+    with pytest.raises(SystemError):
+        cli.main(["validate", "x.yaml"])
