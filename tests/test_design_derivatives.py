@@ -167,7 +167,8 @@ def test_fuel_envelope_follows_the_engine_scale(envelope_posed):
     rows = ca.Function("rows", [s], [ca.vec(ca.horzcat(a, b).T)])
     drows = ca.Function("drows", [s], [ca.jacobian(rows(s), s)])
     s0 = design["engine_scale"]
-    np.testing.assert_allclose(np.asarray(rows(s0)).ravel(), np.c_[hull.a, hull.b].ravel(), rtol=1e-13, atol=1e-12)
+    # stored rows from the numeric spline, these from CasADi's: the same spline, round-off divided by torque steps
+    np.testing.assert_allclose(np.asarray(rows(s0)).ravel(), np.c_[hull.a, hull.b].ravel(), rtol=1e-9, atol=1e-9)
     h = REL_STEP * s0
     moved = []
     for sign in (1.0, -1.0):

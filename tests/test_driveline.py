@@ -59,3 +59,23 @@ def test_engine_point_conserves_energy(conventional_truck):
     # standstill: idle, accessories only
     w_e, T_e, _ = d.engine_operating_point(0.0, 0.0, 0.0, 1, 73.3, 4000.0)
     assert w_e == pytest.approx(73.3) and T_e == pytest.approx(4000.0 / 73.3)
+
+
+def test_converter_gear_at_zero_load_idles_with_bounded_curvature(conventional_truck):
+    """Engine speed in the converter gear as the output torque goes to zero: the idle floor (the unfloored
+    converter speed at the sqrt floor is far below idle), and a second derivative in torque that stays bounded
+    (a sqrt of the torque itself has one that grows without bound, which the NLPs' Hessians inherit)."""
+    import casadi as ca
+
+    from hhv_nlp.models.torque_converter import T_SQRT_FLOOR_NM
+
+    d = conventional_truck.driveline
+    tc = d.converter
+    assert tc.capacity_factor_at(tc.max_speed_ratio) * np.sqrt(T_SQRT_FLOOR_NM) < 0.2 * 73.3
+    w_prop, T = 5.0, ca.SX.sym("T")
+    w_e, _ = d.engine_point_in_gear(w_prop, 0.0, T, 1, 73.3, 3000.0)
+    f = ca.Function("f", [T], [w_e, ca.hessian(w_e, T)[0]])
+    speeds, curvatures = zip(*[(float(a), float(b)) for a, b in (f(t) for t in (0.0, 1e-6, 1e-3, 0.5, 2.0))],
+                             strict=True)
+    np.testing.assert_allclose(speeds, 73.3, atol=0.05)  # idle, within the floor's rounding
+    assert max(abs(c) for c in curvatures) < 1e-2  # rad/s per (N m)^2

@@ -1,5 +1,10 @@
 """Smooth lookup tables usable symbolically (CasADi) and numerically (numpy), one object for both.
 
+One spline, two evaluators: the cubic spline that interpolates the table with not-a-knot end conditions is unique,
+so CasADi's B-spline interpolant (symbolic, differentiable) and SciPy's B-spline built by the same rule
+(numeric, vectorised: the DP's and the envelope's tables evaluate millions of points) are the same function; the
+constructor checks that they agree to round-off.
+
 CasADi's ``interpolant(..., 'bspline')`` evaluates to 0 outside its grid, which would, for example, make an
 engine slightly below idle burn no fuel. Every table here therefore clamps its inputs to the grid first; the
 solvers' bounds keep operating points inside the grid, so the clamp only guards against round-off.
@@ -11,6 +16,7 @@ from collections.abc import Sequence
 
 import casadi as ca
 import numpy as np
+from scipy.interpolate import BSpline, NdBSpline, make_interp_spline
 
 from hhv_nlp.models import mathops as mo
 
@@ -32,17 +38,27 @@ class SmoothTable:
             raise ValueError(f"table {name}: values shape {values.shape} does not match the grids")
         self.lower = [float(g[0]) for g in self.grids]
         self.upper = [float(g[-1]) for g in self.grids]
-        self.fun = ca.interpolant(name, "bspline", self.grids, values.ravel(order="F"))
-        self._mapped: dict[int, ca.Function] = {}
+        self.fun = ca.interpolant(name, "bspline", self.grids, values.ravel(order="F"),
+                                  {"algorithm": "not_a_knot"})
+        self._numeric = _scipy_spline(self.grids, values)
+        self._check_same_function(name)
 
-    def _map(self, n: int) -> ca.Function:
-        # Function.map evaluates a batch about 3x faster than calling the function on a matrix
-        f = self._mapped.get(n)
-        if f is None:
-            if len(self._mapped) > 64:
-                self._mapped.clear()
-            f = self._mapped[n] = self.fun.map(n)
-        return f
+    def _check_same_function(self, name: str) -> None:
+        """The two evaluators at the grid nodes and between them (where a different spline would show)."""
+        between = [np.sort(np.concatenate([g, 0.5 * (g[1:] + g[:-1])])) for g in self.grids]
+        pts = np.vstack([m.ravel() for m in np.meshgrid(*between, indexing="ij")])
+        ref = np.asarray(self.fun.map(pts.shape[1])(pts)).ravel()
+        got = self._evaluate(pts)
+        scale = max(1.0, float(np.max(np.abs(ref))))
+        if not np.allclose(got, ref, rtol=0.0, atol=1e-9 * scale):
+            raise RuntimeError(f"table {name}: CasADi's and SciPy's splines differ by "
+                               f"{np.max(np.abs(got - ref)):.3g}; this CasADi builds its B-spline another way")
+
+    def _evaluate(self, flat: np.ndarray) -> np.ndarray:
+        """Numeric values at the columns of ``flat`` (one row per input)."""
+        if flat.shape[0] == 1:
+            return self._numeric(flat[0])
+        return self._numeric(flat.T)
 
     def __call__(self, *args):
         if len(args) != len(self.grids):
@@ -60,6 +76,20 @@ class SmoothTable:
         shape = arrs[0].shape
         if arrs[0].size == 0:
             return np.zeros(shape)
-        flat = np.vstack([a.reshape(1, -1) for a in arrs])
-        out = np.asarray(self._map(flat.shape[1])(flat)).reshape(shape)
+        out = self._evaluate(np.vstack([a.reshape(1, -1) for a in arrs])).reshape(shape)
         return float(out) if shape == () else out
+
+
+def _scipy_spline(grids: Sequence[np.ndarray], values: np.ndarray) -> BSpline | NdBSpline:
+    """The not-a-knot cubic interpolating spline of a gridded table, as SciPy's B-spline.
+
+    A tensor-product interpolant is built one axis at a time: interpolating the coefficients of the previous axes
+    along the next one gives the tensor-product coefficients."""
+    if len(grids) == 1:
+        return make_interp_spline(grids[0], values, k=3)
+    knots, coef = [], values
+    for axis, g in enumerate(grids):
+        spl = make_interp_spline(g, coef, k=3, axis=axis)
+        knots.append(spl.t)
+        coef = np.moveaxis(spl.c, 0, axis)
+    return NdBSpline(tuple(knots), coef, 3)

@@ -19,6 +19,14 @@ import numpy as np
 from hhv_nlp.models import mathops as mo
 from hhv_nlp.models.tables import SmoothTable
 
+# [N m] turbine torque below which the converter's speed relations are evaluated at this torque. Their sqrt has an
+# infinite slope and curvature at zero torque, which reaches the engine speed through its rounded idle floor
+# (smooth_max): with a floor of 1e-6 N m the NLP's Hessian had curvatures of -7e6 g per (kN m)^2 in the
+# engine-path torque of a converter gear at zero load, and IPOPT regularised the whole KKT system by up to 1e3.
+# At 1 N m the converter's unfloored engine speed is at most 12.5 rad/s (K <= 12.5 rad/s per sqrt(N m)), far
+# below idle (73 rad/s), so the engine speed, floored at idle, moves by under 0.003 rad/s where the floor acts.
+T_SQRT_FLOOR_NM = 1.0
+
 
 @dataclass(frozen=True)
 class TorqueConverter:
@@ -69,14 +77,14 @@ class TorqueConverter:
 
     def speed_ratio_from_turbine(self, w_t, T_t):
         """SR [-] at which the converter transmits turbine torque ``T_t`` [N m] > 0 at speed ``w_t`` [rad/s]."""
-        q = w_t / mo.sqrt(mo.fmax(T_t, 1e-6))
+        q = w_t / mo.sqrt(mo.fmax(T_t, T_SQRT_FLOOR_NM))
         return self._tables[2](q)
 
     def engine_speed(self, w_t, T_t):
         """Engine (pump) speed [rad/s] needed to deliver ``T_t`` > 0 at turbine speed ``w_t``."""
         sr = self.speed_ratio_from_turbine(w_t, T_t)
-        # floored like SR: sqrt has an infinite slope at 0; the floor (1e-6 N m) is far below any idle-speed torque
-        return self.capacity_factor_at(sr) * mo.sqrt(mo.fmax(T_t, 1e-6) / self.torque_ratio_at(sr))
+        # floored like SR (T_SQRT_FLOOR_NM: sqrt has an infinite slope at 0)
+        return self.capacity_factor_at(sr) * mo.sqrt(mo.fmax(T_t, T_SQRT_FLOOR_NM) / self.torque_ratio_at(sr))
 
     def pump_torque(self, w_e, sr):
         """Pump torque [N m] absorbed at engine speed ``w_e`` and speed ratio ``sr`` (forward direction)."""

@@ -61,12 +61,26 @@ def _summed(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray, values
     sp, where = ca.Sparsity.triplet(n_rows, n_cols, rows.tolist(), cols.tolist(), True)
     where = np.asarray(where)
     add = sps.csr_matrix((np.ones(len(where)), (where, np.arange(len(where)))), shape=(sp.nnz(), len(where)))
-    return ca.MX(sp, ca.mtimes(ca.DM(add), values))
+    return ca.MX(sp, ca.mtimes(_dm(add), values))
+
+
+def _dm(matrix: sps.spmatrix | np.ndarray) -> ca.DM:
+    """A constant matrix as a DM, a sparse one through its compressed columns (CasADi's own layout: building a DM
+    from a SciPy matrix or a large array element by element takes seconds on a long cycle)."""
+    if not sps.issparse(matrix):
+        dense = np.asarray(matrix, dtype=float)
+        dense = dense.reshape(-1, 1) if dense.ndim == 1 else dense
+        return ca.DM(ca.Sparsity.dense(*dense.shape), dense.ravel(order="F"))
+    csc = sps.csc_matrix(matrix)
+    csc.sum_duplicates()
+    csc.sort_indices()
+    sp = ca.Sparsity(csc.shape[0], csc.shape[1], csc.indptr.tolist(), csc.indices.tolist())
+    return ca.DM(sp, csc.data.astype(float))
 
 
 def _selection(rows: np.ndarray, n: int) -> ca.DM:
     """Constant matrix picking entries ``rows`` of a length-n vector."""
-    return ca.DM(sps.csr_matrix((np.ones(len(rows)), (np.arange(len(rows)), rows)), shape=(len(rows), n)))
+    return _dm(sps.csr_matrix((np.ones(len(rows)), (np.arange(len(rows)), rows)), shape=(len(rows), n)))
 
 
 @dataclass
@@ -121,7 +135,7 @@ def build_separable(nx: int, nz: int, groups: list[tuple[IntervalDerivatives, np
             raise ValueError("build_separable: every interval model must return the same number of constraints")
         M, w_pos = len(ks), idx[:, ks]
         W = ca.reshape(ca.mtimes(_selection(w_pos.T.ravel(), n), X), nw, M)
-        q = ca.DM(Q[:, ks])
+        q = _dm(Q[:, ks])
         fv, cv = d.values.map(M)(W, q)
         f = f + ca.sum2(fv)
         term_parts.append(fv)
@@ -141,26 +155,26 @@ def build_separable(nx: int, nz: int, groups: list[tuple[IntervalDerivatives, np
         lam_k = ca.reshape(ca.mtimes(_selection(rows_k, nc * N + m_lin), lam_g), nc, M)
         h_parts.append(ca.vec(d.hessian.map(M)(W, q, lam_k, lam_f)))
     rows = np.concatenate(c_rows)
-    order = ca.DM(sps.csr_matrix((np.ones(len(rows)), (rows, np.arange(len(rows)))), shape=(nc * N, len(rows))))
+    order = _dm(sps.csr_matrix((np.ones(len(rows)), (rows, np.arange(len(rows)))), shape=(nc * N, len(rows))))
     g = ca.mtimes(order, ca.vertcat(*c_parts))
-    terms_order = ca.DM(sps.csr_matrix((np.ones(N), (served, np.arange(N))), shape=(N, N)))
+    terms_order = _dm(sps.csr_matrix((np.ones(N), (served, np.arange(N))), shape=(N, N)))
     terms = ca.Function("terms", [X], [ca.mtimes(ca.horzcat(*term_parts), terms_order.T)])
     pos = np.concatenate(g_pos)
-    grad = ca.mtimes(ca.DM(sps.csr_matrix((np.ones(len(pos)), (pos, np.arange(len(pos)))), shape=(n, len(pos)))),
+    grad = ca.mtimes(_dm(sps.csr_matrix((np.ones(len(pos)), (pos, np.arange(len(pos)))), shape=(n, len(pos)))),
                      ca.vertcat(*g_parts))
     j_rows, j_cols, j_vals = np.concatenate(j_rows), np.concatenate(j_cols), ca.vertcat(*j_parts)
     if m_lin:
         A = sps.coo_matrix(linear)
-        g = ca.vertcat(g, ca.mtimes(ca.DM(sps.csr_matrix(A)), X))
+        g = ca.vertcat(g, ca.mtimes(_dm(A), X))
         j_rows, j_cols = np.concatenate([j_rows, nc * N + A.row]), np.concatenate([j_cols, A.col])
-        j_vals = ca.vertcat(j_vals, ca.DM(A.data))
+        j_vals = ca.vertcat(j_vals, _dm(A.data))
     h_rows, h_cols, h_vals = np.concatenate(h_rows), np.concatenate(h_cols), ca.vertcat(*h_parts)
     if terminal is not None:
         j, weight = terminal
         f = f + weight * (X[j] - P) ** 2
         unit = np.zeros(n)
         unit[j] = 1.0
-        grad = grad + ca.DM(unit) * (2.0 * weight * (X[j] - P))
+        grad = grad + _dm(unit) * (2.0 * weight * (X[j] - P))
         h_rows, h_cols = np.append(h_rows, j), np.append(h_cols, j)
         h_vals = ca.vertcat(h_vals, 2.0 * weight * lam_f)
     jac = _summed(nc * N + m_lin, n, j_rows, j_cols, j_vals)
