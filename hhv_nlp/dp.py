@@ -155,7 +155,7 @@ class DPSolution:
     seconds: float
     T_gas: np.ndarray | None = None  # (N+1,) gas temperature (thermal: the second state)
     temperature_clamps: int = 0  # thermal: backward-pass transitions whose temperature left the grid (clamped)
-    # thermal: forward-pass steps into a grid cell the feasibility boundary crosses (interp2_finite)
+    # thermal: forward-pass steps into a grid cell with a node infeasible by the pressure limit (interp2_finite)
     boundary_steps: int = 0
 
 
@@ -352,55 +352,112 @@ def transition_thermal(truck: Truck, v0, T0, x, ratio: float, w_pm: float, dt: f
     return v1, T1, _pm_torque(truck, x, ratio, w_pm, dp0, dp1)
 
 
-# Cost added for each step whose next state interpolates between a feasible and an infeasible grid node [g]: far
-# above any fuel, so such a step is taken only where no other reaches a finite cost (see interp2_finite).
-BOUNDARY_COST = 1e9
-
-
 def interp2_finite(sq: np.ndarray, Tq: np.ndarray, soc_g: np.ndarray, T_g: np.ndarray, J: np.ndarray,
-                    boundary: list | None = None) -> np.ndarray:
-    """Bilinear interpolation of J (n_s, n_T) at (sq, Tq); inf where the SOC is off the grid or every neighbour
-    with weight > 0 is inf (temperatures are clamped to the grid by the caller).
+                    lower: tuple[np.ndarray, np.ndarray], boundary: list | None = None) -> np.ndarray:
+    """Bilinear interpolation of the cost-to-go J (n_s, n_T) at (sq, Tq), with the exact lower feasibility
+    boundary; inf off the SOC grid and below the boundary (temperatures are clamped to the grid by the caller).
 
-    Where some neighbours are inf (or hold a boundary cost themselves) and others finite, the query lies in a grid
-    cell the feasibility boundary crosses: its value is the finite neighbours' interpolation (weights
-    renormalised) plus BOUNDARY_COST. Marking
-    such cells inf instead lets the feasible set shrink by a cell at every stage where the boundary is active
-    (on the 101 x 21 grid the gas-temperature direction empties within five stages of a launch the PM must
-    help), so a feasible cycle would be reported infeasible. With the cost, such a step is taken only where no
-    other step reaches a finite cost: where a path avoiding those cells exists the DP is unchanged, otherwise it
-    takes as few boundary cells as it can. The transitions themselves stay exact, so the forward pass's trajectory
-    is feasible either way. ``boundary``: a list to which the mask of queries in such cells is appended."""
+    ``lower`` = (s_min, J_b), each (n_T,): per temperature column the least SOC from which the rest of the cycle is
+    feasible and the cost-to-go there (:func:`_lower_boundary`). A query below the boundary interpolated in T is
+    infeasible. Above it, each column is read at the query's SOC raised to the column's boundary, with the boundary
+    point (s_min, J_b) in place of the infeasible node below it. So the forward pass never steps below the
+    boundary, where no feasible step would follow, and a cell the boundary crosses gets its value from the exact
+    boundary. Where a node in use is inf for another reason (the pressure limit), the finite neighbours'
+    interpolation with their weights renormalised is the value: the step itself is exact, and the declutched PM
+    keeps any state feasible there. ``boundary``: a list to which the mask of queries in such cells is appended.
+    """
     out = np.full(sq.shape, np.inf)
     inside = np.isfinite(sq) & (sq >= soc_g[0] - 1e-12) & (sq <= soc_g[-1] + 1e-12)
     s = np.clip(sq[inside], soc_g[0], soc_g[-1])
     T = np.clip(Tq[inside], T_g[0], T_g[-1])
-    i = np.clip(np.searchsorted(soc_g, s) - 1, 0, len(soc_g) - 2)
     j = np.clip(np.searchsorted(T_g, T) - 1, 0, len(T_g) - 2)
-    a = (s - soc_g[i]) / (soc_g[i + 1] - soc_g[i])
     b = (T - T_g[j]) / (T_g[j + 1] - T_g[j])
+    s_min, J_b = lower
+    # the boundary interpolated in T (a column beyond the boundary, s_min inf, only where it has weight)
+    s_min_q = np.where(b < 1.0 - 1e-12, s_min[j], 0.0) * (1 - b) + np.where(b > 1e-12, s_min[j + 1], 0.0) * b
     val = np.zeros(len(s))
     w_finite = np.zeros(len(s))
-    bad = np.zeros(len(s), dtype=bool)
-    for di, wi in ((0, 1 - a), (1, a)):
-        for dj, wj in ((0, 1 - b), (1, b)):
+    mixed = np.zeros(len(s), dtype=bool)
+    for dj, wj in ((0, 1 - b), (1, b)):
+        c = j + dj
+        sm = s_min[c]
+        sc = np.clip(np.maximum(s, sm), soc_g[0], soc_g[-1])  # the query raised to the column's boundary
+        i = np.clip(np.searchsorted(soc_g, sc) - 1, 0, len(soc_g) - 2)
+        # the cell's lower node, or the boundary point where the boundary lies inside the cell
+        on_edge = soc_g[i] < sm - 1e-12
+        s_lo = np.where(on_edge, sm, soc_g[i])
+        J_lo = np.where(on_edge, J_b[c], J[i, c])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            # a boundary above the cell's top (a column beyond the boundary's crossing of the grid's top): J_b
+            a = np.where(soc_g[i + 1] > s_lo, (sc - s_lo) / (soc_g[i + 1] - s_lo), 0.0)
+        for Jn, wi in ((J_lo, 1 - a), (J[i + 1, c], a)):
             w = wi * wj
-            Jn = J[i + di, j + dj]
             use = w > 1e-12
             finite = np.isfinite(Jn)
-            # a node whose value holds a boundary cost counts as infeasible here too: so a state keeps exactly the
-            # value the plain rule gives it wherever that is finite (induction over the stages)
-            bad |= use & ~(Jn < BOUNDARY_COST)
+            mixed |= use & ~finite
             val += np.where(use & finite, w * np.where(finite, Jn, 0.0), 0.0)
             w_finite += np.where(use & finite, w, 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        mixed = val / w_finite + BOUNDARY_COST
-    out[inside] = np.where(~bad, val, np.where(w_finite > 0.0, mixed, np.inf))
+        res = np.where(w_finite > 0.0, val / w_finite, np.inf)
+    feasible = s >= s_min_q - 1e-12
+    out[inside] = np.where(feasible, res, np.inf)
     if boundary is not None:
         cell = np.zeros(sq.shape, dtype=bool)
-        cell[inside] = bad & (w_finite > 0.0)
+        cell[inside] = mixed & (w_finite > 0.0) & feasible
         boundary.append(cell)
     return out
+
+
+# bisection steps for the lower feasibility boundary of a temperature column: a cell's width / 2^14
+BOUNDARY_BISECTIONS = 14
+
+
+def _bisect(lo, hi, J_hi, feasible_cost):
+    """Bisection between infeasible ``lo`` and feasible ``hi`` (arrays); returns the feasible end and its cost."""
+    for _ in range(BOUNDARY_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        c = feasible_cost(mid)
+        ok = np.isfinite(c)
+        hi, J_hi, lo = np.where(ok, mid, hi), np.where(ok, c, J_hi), np.where(ok, lo, mid)
+    return hi, J_hi
+
+
+def _lower_boundary(J: np.ndarray, soc_g: np.ndarray, T_g: np.ndarray, min_cost) -> tuple[np.ndarray, np.ndarray]:
+    """(s_min, J_b), each (n_T,): per temperature column of the stage's cost-to-go J (n_s, n_T), the least SOC
+    with a feasible step and the cost-to-go there. ``min_cost(soc, T)`` is the stage's least cost at those
+    states (arrays). Feasibility grows with the stored energy, so where a column's first feasible node is not
+    SOC 0 the boundary lies between it and the node below and is found by bisection (the feasible end kept, so
+    (s_min, T) always has a feasible step).
+
+    A column with no feasible node next to one with some (the boundary crosses the top of the grid between
+    them, e.g. gas too cold for a launch at any SOC): bisection in T at the neighbour's highest feasible SOC
+    s_top finds where the boundary crosses it, T*; the column's s_min (> 1) puts the interpolated boundary
+    through (s_top, T*) and the neighbour's (s_min, T), and its J_b is the cost at (s_top, T*). Without it every
+    state between the two columns counts as infeasible and the feasible set loses a temperature column at every
+    stage of a launch. Columns further out: s_min = inf."""
+    finite = np.isfinite(J)
+    first = np.argmax(finite, axis=0)
+    cols = np.arange(J.shape[1])
+    s_min, J_b = soc_g[first].astype(float), J[first, cols].astype(float)
+    none = ~finite.any(axis=0)
+    s_min[none], J_b[none] = np.inf, np.inf
+    todo = np.nonzero(~none & (first > 0))[0]
+    if len(todo):
+        s_min[todo], J_b[todo] = _bisect(soc_g[first[todo] - 1], soc_g[first[todo]].astype(float), J_b[todo],
+                                         lambda soc: min_cost(soc, T_g[todo]))
+    n_T = J.shape[1]
+    for c in np.nonzero(none)[0]:
+        n = next((m for m in (c + 1, c - 1) if 0 <= m < n_T and not none[m]), None)
+        if n is None:
+            continue
+        top = int(np.nonzero(finite[:, n])[0][-1])
+        s_top = soc_g[top]
+        T_star, J_star = _bisect(np.array([T_g[c]]), np.array([T_g[n]]), np.array([J[top, n]]),
+                                 lambda T, s_top=s_top: min_cost(np.array([s_top]), T))
+        frac = (T_g[c] - T_g[n]) / (T_star[0] - T_g[n])  # > 1: the column lies beyond the crossing
+        s_min[c] = s_min[n] + (s_top - s_min[n]) * frac
+        J_b[c] = J_star[0]
+    return s_min, J_b
 
 
 def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final: float | None,
@@ -422,9 +479,10 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
     terminal = _terminal_cost(options, soc_f)
     clamps = 0
 
-    def step_costs(k, v0, T0, J_next, boundary=None):
-        """(costs (states, strokes), next v, next T, PM torque, strokes) at interval k; ``boundary``: list that
-        receives the mask of next states in a boundary cell (:func:`interp2_finite`)."""
+    def step_costs(k, v0, T0, J_next, lower, boundary=None, count=True):
+        """(costs (states, strokes), next v, next T, PM torque, strokes) at interval k; ``lower``: the next
+        stage's lower feasibility boundary; ``boundary``: list that receives the mask of next states in a
+        boundary cell (:func:`interp2_finite`); ``count``: add the temperature clamps to the report."""
         nonlocal clamps
         active = ratio[k] > 0 and np.any(grid[k] != 0)
         if active:
@@ -439,21 +497,31 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
         soc1 = acc.soc_from_specific_volume(ad, v1)
         p1 = gas.pressure(T1, np.clip(v1, 1e-6, None))
         ok = np.isfinite(v1) & (p1 <= truck.max_pressure_pa)
-        clamps += int(np.sum(ok & ((T1 < T_g[0]) | (T1 > T_g[-1]))))
-        Jn = interp2_finite(np.where(ok, soc1, np.nan).ravel(), T1.ravel(), soc_g, T_g, J_next,
+        if count:
+            clamps += int(np.sum(ok & ((T1 < T_g[0]) | (T1 > T_g[-1]))))
+        Jn = interp2_finite(np.where(ok, soc1, np.nan).ravel(), T1.ravel(), soc_g, T_g, J_next, lower,
                              boundary).reshape(soc1.shape)
         return f + Jn, v1, T1, T, xs
 
     J = np.empty((N + 1, options.soc_points, options.temperature_points))
     J[N] = terminal(S)
+    # the terminal cost is known at every SOC, so its lower boundary (a window's) is found exactly too
+    lower = [None] * (N + 1)
+    lower[N] = _lower_boundary(J[N], soc_g, T_g, lambda soc, T: terminal(soc))
     report = max(N // 10, 1)
     for k in range(N - 1, -1, -1):
-        C = step_costs(k, v_states, T_states, J[k + 1])[0]
+        C = step_costs(k, v_states, T_states, J[k + 1], lower[k + 1])[0]
         J[k] = C.min(axis=1).reshape(S.shape)
+
+        def min_cost(soc, T, k=k):
+            return step_costs(k, acc.specific_volume_from_soc(ad, soc), T, J[k + 1], lower[k + 1],
+                              count=False)[0].min(axis=1)
+
+        lower[k] = _lower_boundary(J[k], soc_g, T_g, min_cost)
         interrupts.check()
         if not quiet and (N - k) % report == 0:
             print(f"  dp backward (SOC x T {options.soc_points} x {options.temperature_points}): stage {N - k}/{N}")
-    J0 = float(interp2_finite(np.array([soc_initial]), np.array([T_start]), soc_g, T_g, J[0])[0])
+    J0 = float(interp2_finite(np.array([soc_initial]), np.array([T_start]), soc_g, T_g, J[0], lower[0])[0])
     if not np.isfinite(J0):
         from hhv_nlp.ocp.ipopt import SolverFailure
 
@@ -466,7 +534,7 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
     boundary_steps = 0
     for k in range(N):
         cells: list = []
-        C, v1, T1, T, xs = step_costs(k, np.array([v[k]]), np.array([Tg[k]]), J[k + 1], cells)
+        C, v1, T1, T, xs = step_costs(k, np.array([v[k]]), np.array([Tg[k]]), J[k + 1], lower[k + 1], cells)
         j = int(np.argmin(C[0]))
         boundary_steps += int(cells[0].ravel()[j])
         if not np.isfinite(C[0, j]):
@@ -478,6 +546,5 @@ def _solve_dp_thermal(truck: Truck, cycle: Cycle, soc_initial: float, soc_final:
         fuel_k[k] = float(interp_finite(np.array([T_pm[k]]), grid[k], fuel[k])[0])
     soc = acc.soc_from_specific_volume(ad, v)
     total = float(fuel_k.sum() + terminal(np.array([soc[-1]]))[0])
-    # with boundary cells on the way J0 holds their BOUNDARY_COST: no estimate of the fuel then
-    return DPSolution(soc, v, T_pm, xs_out, gears, fuel_k, J0 if J0 < BOUNDARY_COST else float("nan"), total,
-                      time.perf_counter() - t0, Tg, backward_clamps, boundary_steps)
+    return DPSolution(soc, v, T_pm, xs_out, gears, fuel_k, J0, total, time.perf_counter() - t0, Tg, backward_clamps,
+                      boundary_steps)

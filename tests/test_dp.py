@@ -179,42 +179,63 @@ def test_pressure_limit_as_a_volume_bound(truck, fidelity):
     assert D.volume_at_pressure(truck, fidelity, 0.99 * p(v_empty)) == np.inf  # below the precharge
 
 
-def test_boundary_cells_of_the_thermal_interpolation_by_hand():
-    """Bilinear interpolation of the thermal DP's cost-to-go: plain where every neighbour in use is feasible; in a
-    cell the feasibility boundary crosses, the feasible neighbours' interpolation (weights renormalised) plus
-    BOUNDARY_COST; inf where no neighbour in use is feasible."""
-    soc_g, T_g = np.array([0.0, 1.0]), np.array([300.0, 310.0])
-    M = D.BOUNDARY_COST
-    plain = np.array([[1.0, 2.0], [3.0, 4.0]])
-    q = D.interp2_finite(np.array([0.25]), np.array([305.0]), soc_g, T_g, plain)
-    assert q[0] == pytest.approx(0.75 * 0.5 * 1 + 0.75 * 0.5 * 2 + 0.25 * 0.5 * 3 + 0.25 * 0.5 * 4)
-    cut = np.array([[1.0, np.inf], [3.0, 4.0]])
+def test_thermal_interpolation_with_the_lower_boundary_by_hand():
+    """Bilinear interpolation of the thermal DP's cost-to-go with each temperature column's exact lower feasibility
+    boundary (s_min, J_b): plain above it, the boundary point in place of the infeasible node below it, inf below
+    the boundary interpolated in T; a column beyond the boundary's crossing of the grid's top (s_min > 1) reads
+    J_b; a node infeasible for another reason drops out with the weights renormalised."""
+    soc_g, T_g = np.array([0.0, 0.5, 1.0]), np.array([300.0, 310.0])
+    J = np.array([[np.inf, np.inf], [2.0, 3.0], [1.0, 2.0]])
+    lower = (np.array([0.4, 0.2]), np.array([2.5, 3.6]))
+    q = D.interp2_finite(np.array([0.45, 0.3, 0.25, 0.75]), np.array([300.0, 305.0, 305.0, 305.0]), soc_g, T_g, J,
+                         lower)
+    assert q[0] == pytest.approx(0.5 * 2.5 + 0.5 * 2.0)  # between the boundary point (0.4, 2.5) and the node
+    # s_min at 305 K is 0.3: column 300 K read at its boundary (2.5), column 310 K between (0.2, 3.6) and (0.5, 3)
+    assert q[1] == pytest.approx(0.5 * 2.5 + 0.5 * (3.6 * 2 / 3 + 3.0 / 3))
+    assert np.isinf(q[2])  # below the interpolated boundary
+    assert q[3] == pytest.approx(0.5 * 1.5 + 0.5 * 2.5)  # plain
+    beyond = np.array([[np.inf, np.inf], [np.inf, 3.0], [np.inf, 2.0]])
+    q = D.interp2_finite(np.array([0.9, 0.8]), np.array([305.0, 305.0]), soc_g, T_g, beyond,
+                         (np.array([1.2, 0.5]), np.array([4.0, 3.0])))
+    assert q[0] == pytest.approx(0.5 * 4.0 + 0.5 * (0.2 * 3.0 + 0.8 * 2.0)) and np.isinf(q[1])
+    capped = np.array([[1.0, 2.0], [2.0, 3.0], [np.inf, 2.0]])  # a node over the pressure limit
     cells = []
-    q = D.interp2_finite(np.array([0.5, 0.0, 0.5]), np.array([305.0, 300.0, 310.0]), soc_g, T_g, cut, cells)
-    assert q[0] == pytest.approx((1.0 + 3.0 + 4.0) / 3.0 + M)  # the middle: three of four neighbours feasible
-    assert q[1] == 1.0  # on a feasible node: the inf neighbour has no weight
-    assert q[2] == pytest.approx(4.0 + M)  # on the edge between the inf node and a feasible one
-    assert cells[0].tolist() == [True, False, True]
-    # a neighbour that holds a boundary cost itself marks a boundary cell: the cost is added on top of the
-    # interpolation, so no state whose plain value is finite ever takes such a step
-    held = np.array([[1.0, 5.0 + M], [3.0, 4.0]])
-    q = D.interp2_finite(np.array([0.5]), np.array([305.0]), soc_g, T_g, held)[0]
-    assert q == pytest.approx((1.0 + 5.0 + M + 3.0 + 4.0) / 4.0 + M)
-    assert np.isinf(D.interp2_finite(np.array([0.5]), np.array([305.0]), soc_g, T_g, np.full((2, 2), np.inf))[0])
+    q = D.interp2_finite(np.array([0.75]), np.array([305.0]), soc_g, T_g, capped, (np.zeros(2), capped[0]), cells)
+    assert q[0] == pytest.approx((0.25 * 2.0 + 0.25 * 3.0 + 0.25 * 2.0) / 0.75) and cells[0].tolist() == [True]
+
+
+def test_lower_boundary_found_by_bisection_and_through_the_grid_top():
+    """Feasible where SOC >= g(T) = 1.3 - 0.04 (T - 300 K): the columns at 310 and 320 K find 0.9 and 0.5 to the
+    bisection's resolution (from the feasible side); the 300 K column has no feasible node, and its s_min puts
+    the interpolated boundary through the crossing of the grid's top, (1.0, 307.5 K): 1.3, exact for a linear g."""
+    soc_g, T_g = np.linspace(0.0, 1.0, 11), np.array([300.0, 310.0, 320.0])
+
+    def min_cost(soc, T):
+        return np.where(soc >= 1.3 - 0.04 * (T - 300.0) - 1e-12, 10.0 - soc, np.inf)
+
+    S, TT = np.meshgrid(soc_g, T_g, indexing="ij")
+    s_min, J_b = D._lower_boundary(min_cost(S, TT), soc_g, T_g, min_cost)
+    resolution = 0.1 / 2**D.BOUNDARY_BISECTIONS
+    assert 0.0 <= s_min[1] - 0.9 <= resolution and 0.0 <= s_min[2] - 0.5 <= resolution
+    assert s_min[0] == pytest.approx(1.3, abs=1e-3)
+    np.testing.assert_allclose(J_b, [9.0, 10.0 - s_min[1], 10.0 - s_min[2]], atol=1e-3)
+    assert np.all(np.isfinite(min_cost(s_min[1:], T_g[1:])))  # the feasible end is kept
 
 
 @pytest.mark.slow
-def test_thermal_dp_crosses_boundary_cells_where_the_plain_rule_finds_nothing(truck):
-    """The first 100 s of the New York bus cycle: launches the engine cannot make alone. Marking every cell the
-    feasibility boundary crosses infeasible, the 101 x 21 grid's feasible set empties within a few stages of
-    such a launch (infeasible_terminal_condition on a cycle the truck can follow). With the boundary cost the
-    DP returns a trajectory through the fewest such cells: its steps obey the model's transitions from the
-    reported strokes, SOC stays within [0, 1] and the gas within the pressure limit."""
+def test_thermal_dp_follows_the_lower_boundary_through_launches(truck):
+    """The first 100 s of the New York bus cycle: launches the engine cannot make alone, so the feasible set's
+    lower boundary crosses the 101 x 21 grid's cells and, in the coldest columns, its top. Marking such cells
+    infeasible empties the feasible set within a few stages (infeasible_terminal_condition on a cycle the truck
+    can follow). With the exact boundary the DP returns a trajectory within 1 % of the 201 x 41 grid's, its
+    backward estimate within 2 % of its forward cost; its steps obey the model's transitions from the reported
+    strokes, SOC stays within [0, 1] and the gas within the pressure limit."""
     c = load_cycle("new_york_bus").window(0.0, 100.0)
     opts = D.DPOptions(soc_points=101, temperature_points=21)
     sol = D.solve_dp(truck, c, "thermal", 0.5, 0.5, opts)
-    assert sol.boundary_steps > 0
-    assert np.isnan(sol.cost_to_go0)  # the backward value holds boundary costs: no fuel estimate
+    fine = D.solve_dp(truck, c, "thermal", 0.5, 0.5, D.DPOptions(soc_points=201, temperature_points=41))
+    assert abs(sol.total_cost - fine.total_cost) <= 0.01 * fine.total_cost
+    assert abs(sol.cost_to_go0 - sol.total_cost) <= 0.02 * sol.total_cost
     assert np.all((sol.soc >= 0.0) & (sol.soc <= 1.0)) and abs(sol.soc[-1] - 0.5) < 0.05
     _, ratio, w_pm, _, _, _ = D.stage_tables(truck, c, opts)
     for k in range(c.n_intervals):

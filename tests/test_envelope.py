@@ -5,12 +5,13 @@ import re
 
 import numpy as np
 import pytest
+import scipy.sparse as sps
 from solution_checks import assert_integer_solution
 
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.engine_path import best_gear, engine_points_all_gears, strongest_gear
-from hhv_nlp.ocp.envelope import I_TG, TG_MARGIN, EnvelopeNLP, braking_segments, segment_choice
+from hhv_nlp.ocp.envelope import I_TG, TG_MARGIN, U_TPM, EnvelopeNLP, braking_segments, segment_choice
 from hhv_nlp.ocp.fuel_envelope import engine_fuel_table, fuel_hull_rows, lower_hull
 from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure, nlpsol_ipopt
 from hhv_nlp.ocp.pm_options import BenchmarkOptions
@@ -351,3 +352,33 @@ def test_integer_problem_keeps_the_engine_torque_above_the_maps_clamp(truck, fmt
         assert float(T_e) > 0.0 and abs(float(T_e0)) < 1e-6
         extra = (eng.fuel_rate(w_e, T_e, truck.engine_scale) - eng.fuel_rate(w_e, 0.0, truck.engine_scale)) * c.dt[i]
         assert 0.0 <= float(extra) < 1e-3
+
+
+def test_every_bounded_row_of_the_posed_problems_depends_on_a_free_variable(truck, fmtv_cycle):
+    """A bounded constraint row that holds a constant once the fixed variables are removed is a zero row of the
+    Jacobian (an equality 0 = 0: a singular KKT matrix; a copy of another row: a degenerate one), which IPOPT
+    regularises at every iteration. Neither the relaxed nor the integer problem may pose one: at a random point,
+    every row with a finite bound has a nonzero derivative with respect to a variable whose bounds differ."""
+    c = fmtv_cycle.window(0, 400)
+    nlp = EnvelopeNLP(truck, c, "adiabatic", 0.5, 0.5, ENVELOPE)
+    N = c.n_intervals
+    _, gears = best_gear(truck, c.v_mean, c.accel, np.maximum(nlp.T_req, 0.0))
+    gears = np.where(nlp.moving, gears, 0)
+    engaged = (np.arange(N) % 3 == 0).astype(float)
+    relaxed = nlp.relaxed_problem()
+    integer = nlp.integer_problem(gears, engaged)
+    rng = np.random.default_rng(1)
+    for problem, (lbS, ubS, lbZ, ubZ), lbg, ubg in (relaxed[:4], integer):
+        lbx, ubx = nlp.join(lbS, lbZ), nlp.join(ubS, ubZ)
+        x = np.clip(rng.uniform(0.05, 0.95, len(lbx)), lbx, ubx)
+        _, jac = problem.derivatives["jac_g"](x, nlp.soc_final)
+        J = sps.csr_matrix(jac.sparse()) if hasattr(jac, "sparse") else sps.csr_matrix(np.asarray(jac))
+        free = ubx > lbx
+        J = J[:, np.nonzero(free)[0]]
+        bounded = np.isfinite(lbg) | np.isfinite(ubg)
+        touching = np.asarray(abs(J).sum(axis=1)).ravel() > 0
+        assert not np.any(bounded & ~touching), np.nonzero(bounded & ~touching)[0][:10]
+    # the integer problem's declutched PM transmits nothing
+    _, (_, _, lbZ, ubZ), _, _ = integer
+    off = (engaged * (nlp.ratio > 0)) == 0
+    assert np.all(lbZ[U_TPM, off] == 0.0) and np.all(ubZ[U_TPM, off] == 0.0)

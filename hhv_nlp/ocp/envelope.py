@@ -113,6 +113,15 @@ def segment_choice(H: np.ndarray, D: np.ndarray, edges: np.ndarray) -> tuple[np.
     return j, worst
 
 
+def _free_rows(lbg: np.ndarray, ubg: np.ndarray, nc: int, intervals: np.ndarray, rows: list[int]) -> None:
+    """Unbound ``rows`` of each of ``intervals`` (nc rows per interval), in place: rows whose value is a constant
+    there once IPOPT removes the fixed variables. Bounded, such a row is a zero row of the constraint Jacobian
+    (an equality 0 = 0 makes the KKT matrix singular; two copies of T_pm <= 0 make it degenerate), which IPOPT
+    regularises at every iteration: on the duty cycle the integer solve took 205 iterations instead of 163."""
+    for r in rows:
+        lbg[intervals * nc + r], ubg[intervals * nc + r] = -np.inf, np.inf
+
+
 class EnvelopeNLP(PowerManagementProblem):
     """The benchmark problem solved on the fuel envelope (module docstring); its data and the hydraulics of an
     interval are the shared ones (:class:`~hhv_nlp.ocp.pm_problem.PowerManagementProblem`, whose constructor
@@ -265,6 +274,8 @@ class EnvelopeNLP(PowerManagementProblem):
         ubg = np.concatenate([np.zeros(nc * N), -a])
         lbS, ubS = self.state_bounds()
         on = self.ratio > 0
+        # where the PM cannot turn its rows (torque and clutch) hold constants: free them (_free_rows)
+        _free_rows(lbg, ubg, nc, np.nonzero(~on)[0], [nx, nx + 1, nx + 3])
         lbZ, ubZ = np.zeros((NZ, N)), np.zeros((NZ, N))
         ubZ[U_XP] = ubZ[U_XM] = np.where(on, np.inf, 0.0)  # x+ + x- <= e <= 1 bounds them
         ubZ[R_E] = on if eps is None else 0.0
@@ -294,7 +305,13 @@ class EnvelopeNLP(PowerManagementProblem):
         lbg = np.tile(np.r_[np.zeros(nx + 1), np.full(nc - nx - 1, -np.inf)], N)
         ubg = np.zeros(nc * N)
         lbS, ubS = self.state_bounds()
-        on = self.ratio > 0
+        # rows that hold constants for an interval (_free_rows): a stopped one's balance (every torque fixed at 0)
+        # and limits; a declutched unit's two torque rows (its torque is fixed at 0 below); a locked gear's
+        # converter-speed row
+        _free_rows(lbg, ubg, nc, np.nonzero(gears == 0)[0], [nx, nx + 4, nx + 5])
+        _free_rows(lbg, ubg, nc, np.nonzero(engaged == 0)[0], [nx + 1, nx + 2])
+        converter = np.isin(gears, list(self.truck.driveline.converter_gears))
+        _free_rows(lbg, ubg, nc, np.nonzero((gears > 0) & ~converter)[0], [nx + 5])
         lbZ, ubZ = np.zeros((NZ, N)), np.zeros((NZ, N))
         # x = x+ - x- is one swashplate angle: its losses are those of |x|. Both parts positive would evaluate them
         # at x+ + x- > |x|, losses the DP's unit (one signed stroke) cannot have, and IPOPT does use them (at the
@@ -303,7 +320,8 @@ class EnvelopeNLP(PowerManagementProblem):
         d = np.zeros(N) if direction is None else np.sign(direction)
         ubZ[U_XP] = np.where((engaged > 0) & (d >= 0), 1.0, 0.0)
         ubZ[U_XM] = np.where((engaged > 0) & (d <= 0), 1.0, 0.0)
-        lbZ[U_TPM], ubZ[U_TPM] = np.where(on, -TORQUE_LIMIT, 0.0), np.where(on, TORQUE_LIMIT, 0.0)
+        # a declutched unit transmits nothing (its rows allowed T_pm <= 0: a second friction brake)
+        lbZ[U_TPM], ubZ[U_TPM] = np.where(engaged > 0, -TORQUE_LIMIT, 0.0), np.where(engaged > 0, TORQUE_LIMIT, 0.0)
         ubZ[I_B] = np.where(self.moving, 100.0, 0.0)
         g = np.maximum(gears - 1, 0)
         # Tg_min puts the engine torque at zero, where the map's clamp has a kink; IPOPT relaxes bounds by about
