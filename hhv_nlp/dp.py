@@ -378,18 +378,25 @@ def interp2_finite(sq: np.ndarray, Tq: np.ndarray, soc_g: np.ndarray, T_g: np.nd
     val = np.zeros(len(s))
     w_finite = np.zeros(len(s))
     mixed = np.zeros(len(s), dtype=bool)
+    plain = not np.any(s_min > soc_g[0])  # no boundary inside the grid at this stage: one SOC cell per query
+    if plain:
+        i = np.clip(np.searchsorted(soc_g, s) - 1, 0, len(soc_g) - 2)
+        a = (s - soc_g[i]) / (soc_g[i + 1] - soc_g[i])
     for dj, wj in ((0, 1 - b), (1, b)):
         c = j + dj
-        sm = s_min[c]
-        sc = np.clip(np.maximum(s, sm), soc_g[0], soc_g[-1])  # the query raised to the column's boundary
-        i = np.clip(np.searchsorted(soc_g, sc) - 1, 0, len(soc_g) - 2)
-        # the cell's lower node, or the boundary point where the boundary lies inside the cell
-        on_edge = soc_g[i] < sm - 1e-12
-        s_lo = np.where(on_edge, sm, soc_g[i])
-        J_lo = np.where(on_edge, J_b[c], J[i, c])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            # a boundary above the cell's top (a column beyond the boundary's crossing of the grid's top): J_b
-            a = np.where(soc_g[i + 1] > s_lo, (sc - s_lo) / (soc_g[i + 1] - s_lo), 0.0)
+        if plain:
+            J_lo = J[i, c]
+        else:
+            sm = s_min[c]
+            sc = np.clip(np.maximum(s, sm), soc_g[0], soc_g[-1])  # the query raised to the column's boundary
+            i = np.clip(np.searchsorted(soc_g, sc) - 1, 0, len(soc_g) - 2)
+            # the cell's lower node, or the boundary point where the boundary lies inside the cell
+            on_edge = soc_g[i] < sm - 1e-12
+            s_lo = np.where(on_edge, sm, soc_g[i])
+            J_lo = np.where(on_edge, J_b[c], J[i, c])
+            with np.errstate(invalid="ignore", divide="ignore"):
+                # a boundary above the cell's top (a column beyond the boundary's crossing of the grid's top): J_b
+                a = np.where(soc_g[i + 1] > s_lo, (sc - s_lo) / (soc_g[i + 1] - s_lo), 0.0)
         for Jn, wi in ((J_lo, 1 - a), (J[i + 1, c], a)):
             w = wi * wj
             use = w > 1e-12
@@ -408,18 +415,8 @@ def interp2_finite(sq: np.ndarray, Tq: np.ndarray, soc_g: np.ndarray, T_g: np.nd
     return out
 
 
-# bisection steps for the lower feasibility boundary of a temperature column: a cell's width / 2^14
-BOUNDARY_BISECTIONS = 14
-
-
-def _bisect(lo, hi, J_hi, feasible_cost):
-    """Bisection between infeasible ``lo`` and feasible ``hi`` (arrays); returns the feasible end and its cost."""
-    for _ in range(BOUNDARY_BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        c = feasible_cost(mid)
-        ok = np.isfinite(c)
-        hi, J_hi, lo = np.where(ok, mid, hi), np.where(ok, c, J_hi), np.where(ok, lo, mid)
-    return hi, J_hi
+# bisection steps for the lower feasibility boundary: a cell's width / 2^12 (SOC: 2.4e-6 on 101 points)
+BOUNDARY_BISECTIONS = 12
 
 
 def _lower_boundary(J: np.ndarray, soc_g: np.ndarray, T_g: np.ndarray, min_cost) -> tuple[np.ndarray, np.ndarray]:
@@ -434,29 +431,43 @@ def _lower_boundary(J: np.ndarray, soc_g: np.ndarray, T_g: np.ndarray, min_cost)
     s_top finds where the boundary crosses it, T*; the column's s_min (> 1) puts the interpolated boundary
     through (s_top, T*) and the neighbour's (s_min, T), and its J_b is the cost at (s_top, T*). Without it every
     state between the two columns counts as infeasible and the feasible set loses a temperature column at every
-    stage of a launch. Columns further out: s_min = inf."""
+    stage of a launch. Columns further out: s_min = inf. Both bisections share one evaluation per step."""
     finite = np.isfinite(J)
     first = np.argmax(finite, axis=0)
-    cols = np.arange(J.shape[1])
-    s_min, J_b = soc_g[first].astype(float), J[first, cols].astype(float)
+    n_T = J.shape[1]
+    s_min, J_b = soc_g[first].astype(float), J[first, np.arange(n_T)].astype(float)
     none = ~finite.any(axis=0)
     s_min[none], J_b[none] = np.inf, np.inf
-    todo = np.nonzero(~none & (first > 0))[0]
-    if len(todo):
-        s_min[todo], J_b[todo] = _bisect(soc_g[first[todo] - 1], soc_g[first[todo]].astype(float), J_b[todo],
-                                         lambda soc: min_cost(soc, T_g[todo]))
-    n_T = J.shape[1]
+    cols = np.nonzero(~none & (first > 0))[0]  # SOC bisection in these columns
+    beyond, nbr = [], []  # T bisection: columns with no feasible node, and their feasible neighbour
     for c in np.nonzero(none)[0]:
         n = next((m for m in (c + 1, c - 1) if 0 <= m < n_T and not none[m]), None)
-        if n is None:
-            continue
-        top = int(np.nonzero(finite[:, n])[0][-1])
-        s_top = soc_g[top]
-        T_star, J_star = _bisect(np.array([T_g[c]]), np.array([T_g[n]]), np.array([J[top, n]]),
-                                 lambda T, s_top=s_top: min_cost(np.array([s_top]), T))
-        frac = (T_g[c] - T_g[n]) / (T_star[0] - T_g[n])  # > 1: the column lies beyond the crossing
-        s_min[c] = s_min[n] + (s_top - s_min[n]) * frac
-        J_b[c] = J_star[0]
+        if n is not None:
+            beyond.append(c)
+            nbr.append(n)
+    if len(cols) == 0 and not beyond:
+        return s_min, J_b
+    beyond, nbr = np.array(beyond, dtype=int), np.array(nbr, dtype=int)
+    top = np.array([np.nonzero(finite[:, n])[0][-1] for n in nbr], dtype=int)
+    s_top = soc_g[top]
+    # [infeasible end, feasible end] of each bisection: SOC in `cols`, then T in `beyond`
+    lo = np.r_[soc_g[first[cols] - 1], T_g[beyond]]
+    hi = np.r_[soc_g[first[cols]], T_g[nbr]].astype(float)
+    J_hi = np.r_[J_b[cols], J[top, nbr]]
+    m = len(cols)
+    for _ in range(BOUNDARY_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        c = min_cost(np.r_[mid[:m], s_top], np.r_[T_g[cols], mid[m:]])
+        ok = np.isfinite(c)
+        hi, J_hi, lo = np.where(ok, mid, hi), np.where(ok, c, J_hi), np.where(ok, lo, mid)
+    s_min[cols], J_b[cols] = hi[:m], J_hi[:m]
+    T_star = hi[m:]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = (T_g[beyond] - T_g[nbr]) / (T_star - T_g[nbr])  # > 1: the column lies beyond the crossing
+        through = s_min[nbr] + (s_top - s_min[nbr]) * frac
+    # a crossing at the neighbour itself, or a boundary that does not rise toward the column: no extrapolation
+    s_min[beyond] = np.where(np.isfinite(through) & (through > soc_g[-1]), through, np.inf)
+    J_b[beyond] = np.where(np.isfinite(s_min[beyond]), J_hi[m:], np.inf)
     return s_min, J_b
 
 
