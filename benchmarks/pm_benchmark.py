@@ -38,7 +38,14 @@ from hhv_nlp.models.engine import MAP_FITS
 from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.ocp.collocation import BenchmarkNLP
 from hhv_nlp.ocp.ipopt import SolverFailure
-from hhv_nlp.ocp.pm_options import ROUNDING_BUDGETS, SEARCH_MOVES, SOLVE_METHODS, BenchmarkOptions, read_warm_start
+from hhv_nlp.ocp.pm_options import (
+    METHOD_DEFAULT,
+    ROUNDING_BUDGETS,
+    SEARCH_MOVES,
+    SOLVE_METHODS,
+    BenchmarkOptions,
+    read_warm_start,
+)
 from hhv_nlp.ocp.power_management import solve_benchmark
 from hhv_nlp.problem import load_problem
 
@@ -247,6 +254,11 @@ def solve_times(problem: str, repeat: int) -> None:
     print(f"build + solve over {repeat} runs: median {np.median(totals):.2f} s, max {max(totals):.2f} s")
 
 
+def _int_or_method_default(text: str) -> int | str:
+    """An integer option whose default is its method's (argparse converts a string default with ``type`` too)."""
+    return text if text == METHOD_DEFAULT else int(text)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("what", choices=("agreement", "short", "dp", "dp-case", "dp-grids", "integers", "build",
@@ -273,7 +285,7 @@ def main() -> None:
                     help="IPOPT acceptable stop as in problems/nlp_benchmark_collocation.yaml (with 5000 iterations)")
     ap.add_argument("--engine-map", choices=MAP_FITS, default="spline",
                     help="the engine map fit both solvers use (vehicle key engine.map_fit, docs/models.md)")
-    ap.add_argument("--search-passes", type=int, default=BenchmarkOptions.clutch_search_passes,
+    ap.add_argument("--search-passes", type=_int_or_method_default, default=BenchmarkOptions.clutch_search_passes,
                     help="re-solves of the NLP's clutch search (solver.clutch_search_passes)")
     ap.add_argument("--search-moves", choices=SEARCH_MOVES, default=BenchmarkOptions.clutch_search_moves,
                     help="how a clutch-search move picks its flips (solver.clutch_search_moves)")
