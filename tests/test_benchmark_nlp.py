@@ -97,7 +97,10 @@ def test_thermal_nlp_and_thermal_dp_agree_on_a_short_cycle(truck, launch_cycle, 
     nlp = solve_benchmark(truck, launch_cycle, "thermal", 0.3, 0.3, BenchmarkOptions())
     dp = thermal_dp_on_launches
     assert abs(nlp.total_cost / dp.total_cost - 1.0) <= 0.01
-    assert np.max(np.abs(nlp.T_gas - dp.T_gas)) < 10.0  # both heat and cool the gas alike
+    # both heat and cool the gas alike: the same extremes and a small RMS difference (an engagement one second
+    # earlier or later moves the gas by up to 11 K at that instant)
+    assert abs(nlp.T_gas.max() - dp.T_gas.max()) < 5.0 and abs(nlp.T_gas.min() - dp.T_gas.min()) < 5.0
+    assert np.sqrt(np.mean((nlp.T_gas - dp.T_gas) ** 2)) < 5.0
 
 
 @pytest.mark.slow
@@ -153,7 +156,9 @@ def test_search_from_an_earlier_result_goes_on_with_its_integers(truck, solved, 
     same = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3,
                         BenchmarkOptions(search_from=str(tmp_path), clutch_search_passes=0)).solve()
     assert np.array_equal(same.gear, rounded.gear) and np.array_equal(same.engaged, rounded.engaged)
-    assert same.total_cost == pytest.approx(rounded.total_cost, abs=0.05)  # grams: a re-solve of the same pattern
+    # grams: a re-solve of the same pattern from the folder's CSV (6 significant digits), a non-convex problem whose
+    # start lands it in a neighbouring local optimum up to about 0.04 % away (docs/collocation.md)
+    assert same.total_cost == pytest.approx(rounded.total_cost, rel=5e-4)
     went_on = BenchmarkNLP(truck, c, "adiabatic", 0.3, 0.3,
                            BenchmarkOptions(search_from=str(tmp_path), clutch_search_passes=6)).solve()
     assert went_on.total_cost <= same.total_cost + 1e-6
@@ -310,13 +315,15 @@ def test_clutch_search_never_raises_the_cost_and_prices_its_own_solution(truck, 
     x = without.decision  # the best integer solution and its multipliers, as the search would price them
     H, strokes, _, soc_defect = off.clutch_prices(x, without.multipliers)
     engaged = off.clutch_state(x) > 0.5
-    assert np.allclose(H[engaged, -1], without.fuel_g[engaged], rtol=1e-6, atol=1e-9)
+    # H = fuel + lambda' defect, and the solution's own defect is the solve's residual (below 1e-7, asserted next)
+    # times a costate under 100 g per unit SOC
+    assert np.allclose(H[engaged, -1], without.fuel_g[engaged], rtol=1e-6, atol=1e-5)
     # the SOC defect that sizes a flip's trust: zero for the solution's own decision (priced at its net stroke, so
-    # where the solution pumps and motors at once, x+ x- > 0, it is not its own decision: that happens only where
-    # SOC has no value, in the last stop, with the costate ~1e-5), and for the declutched unit (no flow) the node
-    # states' own SOC change
+    # where the solution pumps and motors at once, x+ x- > 0, it is not exactly its own decision: the interior
+    # point leaves the smaller part at up to ~1e-4 in most engaged intervals, and well above that only in the last
+    # stop, where SOC has no value), and for the declutched unit (no flow) the node states' own SOC change
     _, Z = off.split(x)
-    single = engaged & (np.minimum(Z[I_XP], Z[I_XM]) < 1e-6)
+    single = engaged & (np.minimum(Z[I_XP], Z[I_XM]) < 1e-4)
     assert single.sum() > 10
     assert np.allclose(soc_defect[single, -1], 0.0, atol=1e-7)
     assert np.allclose(soc_defect[:, 0], np.diff(without.soc), atol=1e-12)

@@ -18,10 +18,16 @@ from hhv_nlp.cli import main
 pytestmark = pytest.mark.slow
 
 
+def _default_signals() -> None:
+    # a run started from a background job inherits SIGINT ignored, and a run keeps an ignored signal ignored
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _start(args: list[str]) -> subprocess.Popen:
     env = dict(os.environ, PYTHONUNBUFFERED="1")  # progress lines reach the pipe as they are printed
     return subprocess.Popen([sys.executable, "-m", "hhv_nlp.cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_default_signals)
 
 
 def _signal_when(proc: subprocess.Popen, marker: str, sig: int, timeout: float = 240.0) -> list[str]:
@@ -113,7 +119,11 @@ def test_a_signal_that_a_library_turns_into_its_own_error_still_stops_the_run(mo
         raise AssertionError("the signal was not delivered")
 
     monkeypatch.setattr(cli, "_run", run_in_library)
-    assert cli.main(["validate", "x.yaml"]) == 130
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal, also in a background job
+    try:
+        assert cli.main(["validate", "x.yaml"]) == 130
+    finally:
+        signal.signal(signal.SIGINT, previous)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("interrupted by SIGINT: stopped, nothing written")
 
