@@ -117,7 +117,7 @@ def _free_rows(lbg: np.ndarray, ubg: np.ndarray, nc: int, intervals: np.ndarray,
     """Unbound ``rows`` of each of ``intervals`` (nc rows per interval), in place: rows whose value is a constant
     there once IPOPT removes the fixed variables. Bounded, such a row is a zero row of the constraint Jacobian
     (an equality 0 = 0 makes the KKT matrix singular; two copies of T_pm <= 0 make it degenerate), which IPOPT
-    regularises at every iteration: on the duty cycle the integer solve took 205 iterations instead of 163."""
+    regularises at every iteration: on the duty cycle the integer solve took 205 iterations instead of 138."""
     for r in rows:
         lbg[intervals * nc + r], ubg[intervals * nc + r] = -np.inf, np.inf
 
