@@ -60,8 +60,7 @@ def _summed(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray, values
     """Sparse MX matrix whose entries are ``values`` placed at (rows, cols), repeated positions summed."""
     sp, where = ca.Sparsity.triplet(n_rows, n_cols, rows.tolist(), cols.tolist(), True)
     where = np.asarray(where)
-    add = sps.csr_matrix((np.ones(len(where)), (where, np.arange(len(where)))), shape=(sp.nnz(), len(where)))
-    return ca.MX(sp, ca.mtimes(_dm(add), values))
+    return ca.MX(sp, ca.mtimes(_selection(where, sp.nnz()).T, values))
 
 
 def _dm(matrix: sps.spmatrix | np.ndarray) -> ca.DM:
@@ -155,13 +154,10 @@ def build_separable(nx: int, nz: int, groups: list[tuple[IntervalDerivatives, np
         lam_k = ca.reshape(ca.mtimes(_selection(rows_k, nc * N + m_lin), lam_g), nc, M)
         h_parts.append(ca.vec(d.hessian.map(M)(W, q, lam_k, lam_f)))
     rows = np.concatenate(c_rows)
-    order = _dm(sps.csr_matrix((np.ones(len(rows)), (rows, np.arange(len(rows)))), shape=(nc * N, len(rows))))
-    g = ca.mtimes(order, ca.vertcat(*c_parts))
-    terms_order = _dm(sps.csr_matrix((np.ones(N), (served, np.arange(N))), shape=(N, N)))
-    terms = ca.Function("terms", [X], [ca.mtimes(ca.horzcat(*term_parts), terms_order.T)])
-    pos = np.concatenate(g_pos)
-    grad = ca.mtimes(_dm(sps.csr_matrix((np.ones(len(pos)), (pos, np.arange(len(pos)))), shape=(n, len(pos)))),
-                     ca.vertcat(*g_parts))
+    # the transposed selections place each part's entries at their rows (repeated positions summed)
+    g = ca.mtimes(_selection(rows, nc * N).T, ca.vertcat(*c_parts))
+    terms = ca.Function("terms", [X], [ca.mtimes(ca.horzcat(*term_parts), _selection(served, N))])
+    grad = ca.mtimes(_selection(np.concatenate(g_pos), n).T, ca.vertcat(*g_parts))
     j_rows, j_cols, j_vals = np.concatenate(j_rows), np.concatenate(j_cols), ca.vertcat(*j_parts)
     if m_lin:
         A = sps.coo_matrix(linear)
