@@ -4,10 +4,12 @@ in its cycle (docs/benchmark.md, "Every cycle").
     python benchmarks/every_cycle.py                       # both fidelities, every cycle: about 30 min on 2 cores
     python benchmarks/every_cycle.py --fidelity adiabatic --cycles nycc fmtv
     python benchmarks/every_cycle.py --work /tmp/every --reuse-dp   # NLPs again, the DP results kept
+    python benchmarks/every_cycle.py --fidelity adiabatic --override engine.fuel_cut_overrun=true   # another model
 
 For each cycle and fidelity, ``problems/nlp_benchmark.yaml`` (``nlp_benchmark_thermal.yaml``) and
 ``problems/dp_benchmark.yaml`` (``dp_benchmark_thermal.yaml``) are copied with ``cycle:`` replaced and nothing
-else, and each copy is solved by ``hhv-nlp solve --quiet`` in its own process. The table gives both costs (fuel +
+else (``--override``: a vehicle key changed in both copies alike), and each copy is solved by ``hhv-nlp solve
+--quiet`` in its own process. The table gives both costs (fuel +
 terminal penalty), the NLP's gap to the DP, and the NLP's build + solve seconds (from its summary) and the wall
 time of its whole process. Run it alone on the machine: the times are what it measures.
 """
@@ -31,10 +33,13 @@ FILES = {"adiabatic": ("nlp_benchmark", "dp_benchmark"), "thermal": ("nlp_benchm
 TOLERANCE = {"adiabatic": 0.5, "thermal": 1.0}  # the tolerance against the DP [%] (issue #20, item 3)
 
 
-def copy_with_cycle(src: Path, cycle: str, dest: Path) -> Path:
-    """``src`` with its cycle replaced (and its name, so the copies do not share a results folder)."""
+def copy_with_cycle(src: Path, cycle: str, dest: Path, overrides: dict | None = None) -> Path:
+    """``src`` with its cycle replaced (and its name, so the copies do not share a results folder) and the vehicle
+    keys ``overrides`` (dotted, as a problem file's ``vehicle_overrides``) set."""
     spec = yaml.safe_load(src.read_text())
     spec["cycle"], spec["name"] = cycle, dest.stem
+    if overrides:
+        spec["vehicle_overrides"] = {**spec.get("vehicle_overrides", {}), **overrides}
     dest.write_text(yaml.safe_dump(spec, sort_keys=False))
     return dest
 
@@ -63,7 +68,10 @@ def main() -> int:
     ap.add_argument("--work", default="/tmp/hhv_nlp_every_cycle", help="folder for the copies and their results")
     ap.add_argument("--reuse-dp", action="store_true",
                     help="keep DP results already in --work that were solved from the same copy")
+    ap.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="vehicle keys to change in both copies (dotted, e.g. engine.fuel_cut_overrun=true)")
     args = ap.parse_args()
+    overrides = {k: yaml.safe_load(v) for k, v in (o.split("=", 1) for o in args.override)}
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     print("| cycle | fidelity | DP [g] | NLP [g] | NLP against DP | within | NLP build + solve [s] | NLP process [s] | "
@@ -73,8 +81,8 @@ def main() -> int:
     for fid in args.fidelity:
         nlp_file, dp_file = FILES[fid]
         for c in args.cycles:
-            dp_p = copy_with_cycle(ROOT / "problems" / f"{dp_file}.yaml", c, work / f"dp_{fid}_{c}.yaml")
-            nlp_p = copy_with_cycle(ROOT / "problems" / f"{nlp_file}.yaml", c, work / f"nlp_{fid}_{c}.yaml")
+            dp_p = copy_with_cycle(ROOT / "problems" / f"{dp_file}.yaml", c, work / f"dp_{fid}_{c}.yaml", overrides)
+            nlp_p = copy_with_cycle(ROOT / "problems" / f"{nlp_file}.yaml", c, work / f"nlp_{fid}_{c}.yaml", overrides)
             dp_out = work / f"dp_{fid}_{c}"
             digest = hashlib.sha256(dp_p.read_text().encode()).hexdigest()
             kept = dp_out / "summary.json"

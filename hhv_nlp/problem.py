@@ -296,10 +296,6 @@ def load_problem(path: str | Path) -> Problem:
 
 def _check_benchmark_model(vehicle: dict, solver: dict, src: str) -> None:
     """Model options the benchmark NLP methods do not pose (docs/models.md): stop before anything is solved."""
-    if vehicle["engine"]["fuel_cut_overrun"]:
-        raise ProblemError(f"{src}: key 'engine.fuel_cut_overrun' (vehicle): the benchmark NLP methods do not solve "
-                           "the fuel-cut model (its fuel has a kink at zero engine torque where IPOPT stalls); solve "
-                           "it with task dp or simulate, or set it false")
     if solver["method"] == "collocation" and vehicle["transmission"]["neutral_while_moving"]:
         raise ProblemError(f"{src}: key 'solver.method': the collocation method does not model neutral while moving "
                            "(vehicle key transmission.neutral_while_moving is true); use method envelope, or set "

@@ -45,17 +45,49 @@ def test_fuel_cut_chord_and_closed_throttle(fmtv_vehicle):
     eng, s = t.engine, t.engine_scale
     w = 180.0
     T_ct = float(eng.closed_throttle_torque(w, s))
-    m0 = float(eng.fuel_rate(w, 0.0, s))
+    off = truck_with(fmtv_vehicle).engine
+    m0 = float(off.fuel_rate(w, 0.0, s))
     assert T_ct < 0 and float(eng.min_torque(w, s)) == T_ct
+    # away from the join (|T| >> OVERRUN_EPS_NM) the chord and the map, to the join's eps^2 / (4 |T|) in torque
     assert float(eng.fuel_rate(w, T_ct, s)) == pytest.approx(0.0, abs=1e-12)
-    assert float(eng.fuel_rate(w, 0.5 * T_ct, s)) == pytest.approx(0.5 * m0, rel=1e-12)
+    assert float(eng.fuel_rate(w, 0.5 * T_ct, s)) == pytest.approx(0.5 * m0, rel=1e-4)
+    assert float(eng.fuel_rate(w, 250.0, s)) == pytest.approx(float(off.fuel_rate(w, 250.0, s)), rel=1e-4)
     ws, Ts = ca.SX.sym("w"), ca.SX.sym("T")
     f = ca.Function("f", [ws, Ts], [eng.fuel_rate(ws, Ts, s)])
-    for T in (0.3 * T_ct, 0.9 * T_ct, 250.0):
+    for T in (0.3 * T_ct, 0.9 * T_ct, -1.0, 0.0, 1.0, 250.0):
         assert float(f(w, T)) == pytest.approx(float(eng.fuel_rate(w, T, s)), rel=1e-12)
-    off = truck_with(fmtv_vehicle).engine
     assert float(off.min_torque(w, s)) == 0.0
     assert float(off.fuel_rate(w, -50.0, s)) == pytest.approx(float(off.fuel_rate(w, 0.0, s)), rel=1e-12)
+
+
+def test_fuel_cut_join_is_smooth_and_close_to_the_kinked_model(fmtv_vehicle):
+    """Around zero torque the fuel-cut fuel is the kinked model (the map above zero, the chord below) to within
+    |m_T - c| eps / 2, and its slope changes continuously (C1: no jump between neighbouring torques, unlike the
+    kinked model's jump from the chord's slope c to the map's m_T); the rounded direction switch likewise."""
+    from hhv_nlp.models.driveline import required_input, rounded_required_input, rounded_transmit
+
+    eng = truck_with(fmtv_vehicle, engine__fuel_cut_overrun=True).engine
+    off = truck_with(fmtv_vehicle).engine
+    s, eps = 1.0, eng.OVERRUN_EPS_NM
+    for w in (80.0, 180.0, 260.0):
+        T_ct = float(eng.closed_throttle_torque(w, s))
+        m0 = float(off.fuel_rate(w, 0.0, s))
+        c = m0 / -T_ct
+        h = 1e-3
+        m_T = (float(off.fuel_rate(w, h, s)) - m0) / h
+        T = np.linspace(-5 * eps, 5 * eps, 201)
+        kinked = np.where(T >= 0, off.fuel_rate(w, np.maximum(T, 0.0), s), m0 + c * T)
+        assert np.max(np.abs(eng.fuel_rate(w, T, s) - kinked)) <= abs(m_T - c) * eps / 2 + 1e-9
+        slope = np.diff(eng.fuel_rate(w, T, s)) / np.diff(T)
+        assert np.max(np.abs(np.diff(slope))) < 0.2 * abs(m_T - c) + 1e-9
+        assert slope[0] == pytest.approx(c, rel=0.05) and slope[-1] == pytest.approx(m_T, rel=0.05)
+    T = np.linspace(-10.0, 10.0, 201)
+    exact, rounded = required_input(T, 2.0, 0.95), rounded_required_input(T, 2.0, 0.95)
+    assert np.max(np.abs(rounded - exact)) <= (1 / 0.95 - 0.95) / 2.0 * 1.0 + 1e-12
+    assert np.max(np.abs(np.diff(np.diff(rounded) / np.diff(T)))) < 0.2 * (1 / 0.95 - 0.95) / 2.0
+    T_in = np.linspace(-600.0, -0.5, 50)  # the absorbing side, where lowest_share inverts it
+    np.testing.assert_allclose(rounded_required_input(rounded_transmit(T_in, 2.0, 0.95), 2.0, 0.95), T_in,
+                               rtol=1e-12, atol=1e-9)
 
 
 def test_lowest_share_puts_the_engine_at_its_minimum_torque(fmtv_vehicle):
@@ -69,8 +101,9 @@ def test_lowest_share_puts_the_engine_at_its_minimum_torque(fmtv_vehicle):
         w_prop, alpha = dl.propshaft_speed(c_v), dl.propshaft_speed(a)
         for g in (4, 5, 6):
             floor = lowest_share(t, g, w_prop, alpha)
-            w_e, T_e = dl.engine_point_in_gear(w_prop, alpha, floor, g, eng.idle_speed_rad_s, t.accessory_power_w)
-            if cut:
+            w_e, T_e = dl.engine_point_in_gear(w_prop, alpha, floor, g, eng.idle_speed_rad_s, t.accessory_power_w,
+                                               absorbs=cut)
+            if cut:  # through the rounded direction switch and its exact inverse
                 np.testing.assert_allclose(T_e, eng.closed_throttle_torque(w_e, t.engine_scale), rtol=1e-9)
                 assert np.all(floor < 0)
             else:

@@ -18,6 +18,7 @@ from hhv_nlp.models import mathops as mo
 from hhv_nlp.models.torque_converter import TorqueConverter
 
 CONVERTER_FLOOR_EPS = 2.0  # [rad/s] rounding of the converter's engine-speed floors (idle, last speed ratio)
+DIRECTION_EPS_NM = 2.0  # [N m] rounding of a locked gear's direction switch when the engine absorbs torque
 
 
 def transmit(T_in, ratio, eta):
@@ -28,6 +29,30 @@ def transmit(T_in, ratio, eta):
 def required_input(T_out, ratio, eta):
     """Input torque [N m] a gear stage needs to deliver ``T_out`` (the inverse of :func:`transmit`)."""
     return mo.if_else(T_out >= 0, T_out / (ratio * eta), T_out * eta / ratio)
+
+
+def rounded_required_input(T_out, ratio, eta, eps_nm: float = DIRECTION_EPS_NM):
+    """:func:`required_input` with its kink at zero output torque rounded over ``eps_nm`` [N m] (symbolic or
+    numeric): the forward line for the smooth positive part P of ``T_out``, the backward line for the rest,
+
+        T_in = P / (ratio eta) + (T_out - P) eta / ratio,   P = smooth_max(T_out, 0, eps).
+
+    It differs from :func:`required_input` by (1 / eta - eta) P_err / ratio, P_err = P - max(T_out, 0) <= eps / 2
+    (0.05 N m at zero for eta = 0.95), and is what a locked gear's engine sees when the engine may absorb torque
+    (fuel cut on overrun): the simulation, the DP and the NLPs evaluate the same expression."""
+    P = mo.smooth_max(T_out, 0.0, eps_nm)
+    return P / (ratio * eta) + (T_out - P) * eta / ratio
+
+
+def rounded_transmit(T_in, ratio, eta, eps_nm: float = DIRECTION_EPS_NM):
+    """The exact inverse of :func:`rounded_required_input`: the output torque [N m] whose rounded input is
+    ``T_in``. With P the smooth positive part of the output, P^2 - T_out P = eps^2 / 4, the input is
+    a P - b eps^2 / (4 P) (a = 1 / (ratio eta), b = eta / ratio), so P = (T_in + sqrt(T_in^2 + a b eps^2)) / (2 a)
+    and T_out = P - eps^2 / (4 P). P is computed as b eps^2 / (2 (sqrt(T_in^2 + a b eps^2) - T_in)), the same
+    value without cancellation where it is used, on the absorbing side (T_in < 0)."""
+    a, b = 1.0 / (ratio * eta), eta / ratio
+    P = b * eps_nm * eps_nm / (2.0 * (mo.sqrt(T_in * T_in + a * b * eps_nm * eps_nm) - T_in))
+    return P - eps_nm * eps_nm / (4.0 * P)
 
 
 @dataclass(frozen=True)
@@ -71,8 +96,9 @@ class Driveline:
         """Torque at the transfer case [N m] that meets tractive force ``F_wheel`` [N] through the final drive."""
         return required_input(F_wheel * self.wheel_radius_m, self.final_drive_ratio, self.final_drive_efficiency)
 
-    def engine_operating_point(self, v, a, T_out, gear, idle_speed_rad_s, accessory_power_w):
-        """Engine speed [rad/s] and brake torque [N m] that deliver ``T_out`` >= 0 at the transmission output.
+    def engine_operating_point(self, v, a, T_out, gear, idle_speed_rad_s, accessory_power_w, absorbs: bool = False):
+        """Engine speed [rad/s] and brake torque [N m] that deliver ``T_out`` at the transmission output (>= 0
+        unless ``absorbs``, the fuel-cut engine: :meth:`engine_point_in_gear`).
 
         Numeric (numpy) use: ``v``, ``a``, ``T_out`` and ``gear`` broadcast together. In converter gears the
         engine speed follows the converter (never below idle; converter creep surplus at idle is neglected,
@@ -92,7 +118,7 @@ class Driveline:
         for g in np.unique(gear):
             m = gear == g
             w_e[m], T_e[m] = self.engine_point_in_gear(self.propshaft_speed(v[m]), self.propshaft_speed(a[m]),
-                                                       T_out[m], int(g), idle_speed_rad_s, 0.0)
+                                                       T_out[m], int(g), idle_speed_rad_s, 0.0, absorbs)
         moving = v > 1e-3
         locked = ~np.isin(gear, self.converter_gears)
         w_e = np.where(moving, w_e, idle_speed_rad_s)
@@ -102,7 +128,7 @@ class Driveline:
 
 
     def engine_point_in_gear(self, w_prop, alpha_prop, T_out, gear: int, idle_speed_rad_s, accessory_power_w,
-                             absorbs: bool = True):
+                             absorbs: bool = False):
         """Engine speed [rad/s] and brake torque [N m] in one gear while moving, symbolic or numeric.
 
         ``w_prop``, ``alpha_prop``: propshaft speed [rad/s] and angular acceleration [rad/s^2]; ``T_out`` the
@@ -110,17 +136,17 @@ class Driveline:
         explicit inverse, floored at idle and at the table's last speed ratio (efficiency SR * TR stays <= 1);
         converter creep surplus at idle is neglected, and so is the drag an open converter passes (``T_out`` below
         zero counts as zero). In a locked gear the engine speed is the turbine speed, the engine also accelerates
-        its own inertia, and a negative ``T_out`` reaches the engine through the gear with the power flowing back
-        (the engine absorbs it, :func:`hhv_nlp.models.engine_path.lowest_share`). Accessories add
-        ``accessory_power_w`` / w_e. ``absorbs`` False: ``T_out`` is known to be >= 0 (the NLPs' engine path without
-        fuel cut), and the forward relation is written without the direction switch (a smooth expression).
+        its own inertia. ``absorbs`` (the fuel-cut engine, :func:`hhv_nlp.models.engine_path.lowest_share`): a
+        negative ``T_out`` reaches the engine through the gear with the power flowing back, the direction switch
+        rounded (:func:`rounded_required_input`); else ``T_out`` is >= 0 (the engine path never absorbs torque)
+        and the forward relation is written without the switch. Accessories add ``accessory_power_w`` / w_e.
         """
         i_g = self.gear_ratios[gear - 1]
         w_t = w_prop * i_g
         if gear in self.converter_gears:
             T_t = mo.fmax(T_out, 0.0) / (i_g * self.gear_efficiencies[gear - 1])
         elif absorbs:
-            T_t = required_input(T_out, i_g, self.gear_efficiencies[gear - 1])
+            T_t = rounded_required_input(T_out, i_g, self.gear_efficiencies[gear - 1])
         else:
             T_t = T_out / (i_g * self.gear_efficiencies[gear - 1])
         if gear in self.converter_gears:

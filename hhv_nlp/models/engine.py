@@ -130,6 +130,8 @@ class Engine:
     lhv_j_kg: float = 42.78e6
 
     CONVEX_KNOTS_NM = tuple(float(t) for t in range(100, 1100, 100))  # hinge knots of the convex fit (unscaled)
+    # [N m] width of the fuel-cut model's join between the map and the overrun chord at zero torque
+    OVERRUN_EPS_NM = 2.0
     CONVEX_OUTSIDE_WEIGHT = 0.1  # weight of the fill-in cells (Willans line, beyond full load) in the convex fit
 
     def __post_init__(self):
@@ -320,17 +322,32 @@ class Engine:
 
         Below zero torque (the engine dragged by the driveline): with ``fuel_cut_overrun`` the chord from zero fuel
         at the closed-throttle torque to the zero-load fuel (the fuel that holds a torque between the two), else
-        the zero-load fuel. Numeric and symbolic alike.
+        the zero-load fuel. Numeric and symbolic alike: with fuel cut the map and the chord are joined over
+        :data:`OVERRUN_EPS_NM` around zero torque (:meth:`overrun_fuel_rate`), one C-infinity expression that the
+        simulation, the DP and the NLPs all evaluate.
         """
+        if self.fuel_cut_overrun:
+            return self.overrun_fuel_rate(w, T, s)
         k = self.scale(s)
         # symbolic without fuel cut: the NLPs keep T >= 0 by their bounds, so the clamp (a kink) is left out
-        Tu = T / k if mo.is_symbolic(T) and not self.fuel_cut_overrun else mo.fmax(T, 0.0) / k
-        m = self.speed_scale * k * self._fuel_table(w / self.speed_scale, Tu)
-        if not self.fuel_cut_overrun:
-            return m
+        Tu = T / k if mo.is_symbolic(T) else mo.fmax(T, 0.0) / k
+        return self.speed_scale * k * self._fuel_table(w / self.speed_scale, Tu)
+
+    def overrun_fuel_rate(self, w, T, s=1.0):
+        """Fuel [g/s] of the fuel-cut engine: the chord to zero fuel at the closed-throttle torque T_ct from the
+        map's point at the smooth positive part P of ``T``,
+
+            f = m(w, P) (T - T_ct) / (P - T_ct),   P = smooth_max(T, 0, OVERRUN_EPS_NM).
+
+        Where T >> eps, P = T (the map); where T << -eps, P = 0 (the chord from the zero-load fuel to zero at
+        closed throttle); at T_ct exactly zero; in between a C-infinity join instead of the kink, whose fuel
+        differs from the kinked model's by at most |m_T - c| eps / 2 (c the chord's slope, at T = 0). Numeric
+        values are floored at zero (below closed throttle, which no operating point reaches)."""
+        k, a = self.scale(s), self.speed_scale
+        P = mo.smooth_max(T, 0.0, self.OVERRUN_EPS_NM)
         T_ct = self.closed_throttle_torque(w, s)
-        chord = m * (T - T_ct) / (0.0 - T_ct)
-        return mo.if_else(T >= 0, m, mo.fmax(chord, 0.0))
+        f = a * k * self._fuel_table(w / a, P / k) * (T - T_ct) / (P - T_ct)
+        return f if mo.is_symbolic(f) else np.maximum(f, 0.0)
 
     def table_fuel_rate(self, w, T, s=1.0):
         """The raw table (bilinear, unscaled grid), scaled like :meth:`fuel_rate`, for error checks against the

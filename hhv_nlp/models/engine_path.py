@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from hhv_nlp.models import mathops as mo
-from hhv_nlp.models.driveline import transmit
+from hhv_nlp.models.driveline import rounded_transmit, transmit
 from hhv_nlp.models.powertrain import Truck
 
 
@@ -28,8 +28,9 @@ def lowest_share(truck: Truck, gear: int, w_prop, alpha_prop):
     i_g, eta_g = dl.gear_ratios[gear - 1], dl.gear_efficiencies[gear - 1]
     w_e = w_prop * i_g  # a locked gear: the turbine speed
     c = dl.engine_inertia_kg_m2 * alpha_prop * i_g + truck.accessory_power_w / mo.fmax(w_e, 1.0)
-    floor = transmit(eng.min_torque(w_e, truck.engine_scale) - c, i_g, eta_g)
-    return floor if eng.fuel_cut_overrun else mo.fmax(floor, 0.0)
+    if eng.fuel_cut_overrun:  # through the gear as the engine sees it (the rounded direction switch)
+        return rounded_transmit(eng.min_torque(w_e, truck.engine_scale) - c, i_g, eta_g)
+    return mo.fmax(transmit(-c, i_g, eta_g), 0.0)
 
 
 def lowest_shares(truck: Truck, v_mean: np.ndarray, accel: np.ndarray) -> np.ndarray:
@@ -66,7 +67,7 @@ def engine_points_and_shares(truck: Truck, v_mean: np.ndarray, accel: np.ndarray
     a = np.broadcast_to(accel, (G, len(v_mean)))
     share = np.maximum(np.asarray(T_prop, float)[None, :], lowest_shares(truck, v_mean, accel))
     w_e, T_e, _ = dl.engine_operating_point(v, a, share, gears, truck.engine.idle_speed_rad_s,
-                                            truck.accessory_power_w)
+                                            truck.accessory_power_w, truck.engine.fuel_cut_overrun)
     w_in = dl.propshaft_speed(v) * dl.ratio(gears)
     T_max = truck.engine.max_torque(w_e, truck.engine_scale)
     moving = v > 1e-3

@@ -32,7 +32,7 @@ hours; the default method (its settings internal, the same on every cycle):
    the engine-path torque stays TG_MARGIN above the torque at which the engine's torque is zero (the fuel map's
    clamp), so that IPOPT's relaxed bounds never put an iterate on the flat side of that kink. It starts from the
    rounded point with a small barrier parameter (INTEGER_START) and stops after INTEGER_MAX_ITER iterations.
-5. clutch search (``clutch_search_passes``, internal, off): the search of :mod:`hhv_nlp.ocp.clutch_search` (the
+5. clutch search (``clutch_search_passes``, internal, 16 passes): the search of :mod:`hhv_nlp.ocp.clutch_search` (the
    collocation method's step 5) on this integer problem: flips of the clutch priced by the integer solution's
    multipliers, taken in order of saving per unit SOC change inside a trust radius on their summed SOC change, each move
    checked by an integer re-solve (its guess: the flipped intervals at their priced strokes and PM torques); one

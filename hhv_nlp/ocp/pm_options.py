@@ -19,10 +19,10 @@ ROUNDING_BUDGETS = ("braking", "cycle")  # option envelope_rounding (hhv_nlp/ocp
 # settings are internal, with defaults that work on every followable cycle of the package (docs/benchmark.md)
 ENVELOPE_OPTIONS = ("method", "transcription", "terminal", "alpha_kg", "window", "max_iter", "tol", "acceptable_tol")
 # the options whose default depends on the method: the envelope method stops its solves at IPOPT's acceptable
-# level and runs no clutch search after the integer solve; a field left at METHOD_DEFAULT takes its method's value
+# level; a field left at METHOD_DEFAULT takes its method's value
 METHOD_DEFAULT = "method default"
 METHOD_DEFAULTS = {"acceptable_tol": {"collocation": None, "envelope": 1e-2},
-                   "clutch_search_passes": {"collocation": 16, "envelope": 0}}
+                   "clutch_search_passes": {"collocation": 16, "envelope": 16}}
 ENVELOPE_DEFAULTS = {key: by_method["envelope"] for key, by_method in METHOD_DEFAULTS.items()}
 
 
@@ -100,7 +100,7 @@ class BenchmarkOptions:
     # violation <= 1e-6 and relative objective change <= acceptable_obj_change_tol
     acceptable_tol: float | None | str = METHOD_DEFAULT  # None (collocation) | 1e-2 (envelope)
     acceptable_obj_change_tol: float = 1e-7
-    # re-solves of the costate-priced clutch search (step 5); 0: off. 16 (collocation) | 0 (envelope)
+    # re-solves of the costate-priced clutch search (step 5 of either method); 0: off
     clutch_search_passes: int | str = METHOD_DEFAULT
     clutch_search_moves: str = "trust"  # trust | gain (how a search move picks its flips, module docstring)
     clutch_search_trust: float = 0.05  # trust: summed |SOC change| of the flips in the first move (halved on failure)

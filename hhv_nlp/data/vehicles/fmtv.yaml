@@ -37,7 +37,7 @@ transmission:
   gear_efficiencies: [0.9661, 0.9743, 0.9767, 0.9788, 0.985, 0.9772, 0.9761]      # [A]
   final_drive_ratio: 7.8              # [A]
   final_drive_efficiency: 0.8944      # [A]
-  neutral_while_moving: false         # [C] true: neutral (engine idling) while the PM drives or brakes (docs/models.md)
+  neutral_while_moving: true          # [C] true: neutral (engine idling) while the PM drives or brakes (docs/models.md)
 torque_converter:                     # [C] generic heavy-duty converter; open in 1st gear, locked above
   speed_ratio:     [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95]
   torque_ratio:    [2.0, 1.88, 1.76, 1.64, 1.52, 1.40, 1.28, 1.16, 1.04, 1.0, 1.0, 1.0]
