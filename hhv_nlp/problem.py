@@ -62,7 +62,7 @@ VEHICLE_SPEC: dict[str, Any] = {
         "gear_efficiencies": Field("numbers", lo=0.5, hi=1.0, min_length=1),
         "final_drive_ratio": Field("number", lo=0.5, hi=30.0),
         "final_drive_efficiency": Field("number", lo=0.5, hi=1.0),
-        "neutral_while_moving": Field("bool", False),
+        "neutral_while_moving": Field("bool", True),
     },
     "torque_converter": {
         "speed_ratio": Field("numbers", lo=0.0, hi=1.0, min_length=3, increasing=True),
@@ -283,8 +283,6 @@ def load_problem(path: str | Path) -> Problem:
         raise ProblemError(f"{src}: key 'controller': a hybrid simulation needs a power-management controller "
                            "(baseline_rules)")
     solver = TASKS[p["task"]].options(p, design, src, base, cycle)
-    if p["task"] == "benchmark":
-        _check_benchmark_model(vehicle, solver, src)
     return Problem(name=p["name"], task=p["task"], source=path, vehicle_name=vpath, vehicle=vehicle,
                    powertrain=p["powertrain"], design=design, cycle_spec=p["cycle"], cycle=cycle,
                    accumulator_fidelity=p["model"]["accumulator"], controller=controller, solver=solver,
@@ -292,14 +290,6 @@ def load_problem(path: str | Path) -> Problem:
                    output=out, description=p["description"], file_hash=hashlib.sha256(text.encode()).hexdigest(),
                    raw=data, vehicle_spec=p["vehicle"],
                    cycle_path=None if p["cycle"] in BUILTIN_CYCLES else (base / p["cycle"]).resolve())
-
-
-def _check_benchmark_model(vehicle: dict, solver: dict, src: str) -> None:
-    """Model options the benchmark NLP methods do not pose (docs/models.md): stop before anything is solved."""
-    if solver["method"] == "collocation" and vehicle["transmission"]["neutral_while_moving"]:
-        raise ProblemError(f"{src}: key 'solver.method': the collocation method does not model neutral while moving "
-                           "(vehicle key transmission.neutral_while_moving is true); use method envelope, or set "
-                           "vehicle_overrides: {transmission.neutral_while_moving: false}")
 
 
 def _check_pressure_limit(vehicle: dict, design: dict, src: str) -> None:

@@ -10,11 +10,14 @@ Decision variables of interval k (torques in kN m, so every variable is O(1)), a
                           convex and the NLP stays smooth; slack would only act as a brake, never optimal
     b >= 0                friction brake (propshaft torque absorbed)
     w_g in [0, 1], T_g >= 0   weight and engine-path propshaft torque of gear g (partial outer convexification);
-                          sum_g w_g = 1 and sum_g w_g T_g + T_pm - b = T_req; the engine limits of gear g hold on
-                          its own torque T_g, so they are plain constraints, not vanishing ones
+                          sum_g w_g + w_n = 1 and sum_g w_g T_g + T_pm - b = T_req; the engine limits of gear g
+                          hold on its own torque T_g, so they are plain constraints, not vanishing ones
+    w_n in [0, 1]         weight of neutral while moving (``transmission.neutral_while_moving``; else fixed at 0):
+                          the engine idles for the accessories and its path delivers nothing
 
-Fuel of the interval: dt sum_g w_g mdot_g(T_g). Gears infeasible whatever the engine delivers (engine below idle in
-a locked gear, above high idle, or over full load with its own inertia and accessories alone) are fixed at w_g = 0.
+Fuel of the interval: dt (sum_g w_g mdot_g(T_g) + w_n mdot_idle). Gears infeasible whatever the engine delivers
+(engine below idle in a locked gear, above high idle, or over full load with its own inertia and accessories alone)
+are fixed at w_g = 0.
 The clutch continuation's smoothing (losses weighted by |x| / (|x| + eps) instead of e) is a parameter of the same
 NLP. Dynamics through :func:`hhv_nlp.ocp.transcription.interval_defect` (control held over the interval):
 trapezoidal, which is the DP's step rule (flows at both nodes, PM torque at the mean pressure difference), or
@@ -51,7 +54,7 @@ from hhv_nlp.ocp.pm_problem import (
     PowerManagementProblem,
 )
 
-I_XP, I_XM, I_E, I_TPM, I_B = range(5)  # controls of an interval, then the gears' weights and torques
+I_XP, I_XM, I_E, I_TPM, I_B = range(5)  # controls of an interval, then the gears' weights and torques, then neutral's
 
 
 class CollocationTranscription(PowerManagementProblem):
@@ -77,7 +80,7 @@ class CollocationTranscription(PowerManagementProblem):
         eps, smooth = ca.SX.sym("eps"), ca.SX.sym("smooth")
         ax = xp + xm
         e = smooth * ax / (ax + eps) + (1 - smooth) * e_var
-        w, Tg = z[5:5 + G], z[5 + G:]
+        w, Tg, w_n = z[self.W], z[self.TG], z[self.I_N]
         dt, w_pm, ratio, moving, fuel_idle = p[P_DT], p[P_WPM], p[P_RATIO], p[P_MOVING], p[P_FIDLE]
         if d is not None:
             box, w_pm = interval.box_with_stage(truck, p[P_BOX_HIGH], p[P_BOX_LOW], p[P_WPROP])
@@ -96,8 +99,8 @@ class CollocationTranscription(PowerManagementProblem):
             limits.append((T_e - eng.max_torque(w_e, truck.engine_scale)) / KNM)
             if g in dl.converter_gears:
                 limits.append((w_e - eng.high_idle_speed_rad_s) / 100.0)
-        fuel = moving * dt * fuel_rate + (1 - moving) * dt * fuel_idle
-        eq = ca.vertcat(defect, moving * (ca.dot(w, Tg) + Tpm - b - p[P_TREQ]), ca.sum1(w) - moving)
+        fuel = moving * dt * (fuel_rate + w_n * fuel_idle) + (1 - moving) * dt * fuel_idle
+        eq = ca.vertcat(defect, moving * (ca.dot(w, Tg) + Tpm - b - p[P_TREQ]), ca.sum1(w) + w_n - moving)
         _, _, _, p_gas1 = self._node(s1, truck)
         ineq = ca.vertcat(Tpm - ratio * eta * T_sh / KNM, Tpm - ratio * T_sh / eta / KNM, xp + xm - e_var,
                           (p_gas1 - truck.max_pressure_pa) / 1e7, *limits)
@@ -136,11 +139,11 @@ class CollocationTranscription(PowerManagementProblem):
         return ca.vertcat(ca.vec(S), ca.vec(Z)), eps, smooth, fuel, J, g
 
     def _build(self) -> None:
-        if self.truck.neutral_while_moving:
-            raise ValueError("the collocation method does not model neutral while moving "
-                             "(transmission.neutral_while_moving); use the envelope method")
-        N = self.cycle.n_intervals
-        self.nz = 5 + 2 * self.G
+        N, G = self.cycle.n_intervals, self.G
+        self.nz = 6 + 2 * G
+        self.W, self.TG, self.I_N = slice(5, 5 + G), slice(5 + G, 5 + 2 * G), 5 + 2 * G  # gears' weights, torques
+        # where neutral while moving is a choice (the truck's option, while moving)
+        self.neutral_ok = self.moving & bool(self.truck.neutral_while_moving)
         self._X, eps, smooth, fuel, J, g = self._assemble()
         integer_mode = ca.substitute(fuel, ca.vertcat(eps, smooth), ca.DM([1.0, 0.0]))
         self.fuel_fun = ca.Function("fuel", [self._X], [integer_mode])
@@ -221,7 +224,7 @@ class CollocationTranscription(PowerManagementProblem):
     # ------------------------------------------------------------------ bounds and guesses
     def bounds(self, gears: np.ndarray | None = None, engaged: np.ndarray | None = None):
         """(lbx, ubx); with ``gears`` and ``engaged`` given, the integer decisions are fixed."""
-        N, G = self.cycle.n_intervals, self.G
+        N = self.cycle.n_intervals
         lbS, ubS = self.state_bounds()
         lbZ, ubZ = np.zeros((self.nz, N)), np.zeros((self.nz, N))
         pm_on = self.ratio > 0
@@ -231,23 +234,27 @@ class CollocationTranscription(PowerManagementProblem):
         ubZ[I_E] = pm_on
         lbZ[I_TPM], ubZ[I_TPM] = np.where(pm_on, -20.0, 0.0), np.where(pm_on, 20.0, 0.0)
         ubZ[I_B] = np.where(self.moving, 100.0, 0.0)
-        ubZ[5:5 + G] = np.where(self.allowed, np.inf, 0.0)
-        single = self.allowed.sum(axis=0) == 1
-        lbZ[5:5 + G] = self.allowed * single  # the only gear the speed allows: fixed at 1
-        ubZ[5 + G:] = self.allowed * 20.0
-        lbZ[5 + G:] = self.Tg_min
+        ubZ[self.W] = np.where(self.allowed, np.inf, 0.0)
+        ubZ[self.I_N] = np.where(self.neutral_ok, np.inf, 0.0)
+        single = (self.allowed.sum(axis=0) == 1) & ~self.neutral_ok
+        lbZ[self.W] = self.allowed * single  # the only gear the speed allows (and no neutral): fixed at 1
+        ubZ[self.TG] = self.allowed * 20.0
+        lbZ[self.TG] = self.Tg_min
         if gears is not None:
-            onehot = (np.arange(1, G + 1)[:, None] == gears[None, :]) & self.moving[None, :]
+            onehot = self.onehot(gears)
+            neutral = self.moving & (gears == 0)
             # each interval's model evaluates the engine only in the gears its speed allows: a fixed gear outside
             # them would run without fuel or limits
-            outside = self.moving & ~np.any(onehot & self.allowed, axis=0)
+            outside = self.moving & ~np.any(onehot & self.allowed, axis=0) & ~(neutral & self.neutral_ok)
             if np.any(outside):
                 k = int(np.nonzero(outside)[0][0])
                 raise ValueError(f"gear {int(gears[k])} fixed at interval {k} (t = {self.cycle.time_s[k]:g} s), "
-                                 f"where the speed allows gears {(np.nonzero(self.allowed[:, k])[0] + 1).tolist()}")
-            lbZ[5:5 + G] = ubZ[5:5 + G] = onehot
-            ubZ[5 + G:] = onehot * 20.0
-            lbZ[5 + G:] = self.Tg_min * onehot
+                                 f"where the speed allows gears {(np.nonzero(self.allowed[:, k])[0] + 1).tolist()}"
+                                 + (" or neutral" if self.neutral_ok[k] else ""))
+            lbZ[self.W] = ubZ[self.W] = onehot
+            lbZ[self.I_N] = ubZ[self.I_N] = neutral
+            ubZ[self.TG] = onehot * 20.0
+            lbZ[self.TG] = self.Tg_min * onehot
         if engaged is not None:
             lbZ[I_E] = ubZ[I_E] = engaged * pm_on
             ubZ[I_XP] = ubZ[I_XM] = np.where(engaged * pm_on > 0, np.inf, 0.0)
@@ -255,15 +262,15 @@ class CollocationTranscription(PowerManagementProblem):
 
     def initial_guess(self) -> np.ndarray:
         """PM idle, SOC constant, gears weighted equally among those allowed, the engine carrying the demand."""
-        N, nx, G = self.cycle.n_intervals, self.nx, self.G
+        N, nx = self.cycle.n_intervals, self.nx
         S = np.ones((nx, N + 1))
         S[0] = self.soc_initial
         if nx == 2:
             S[1] = self.theta_initial
         Z = np.zeros((self.nz, N))
         n_allowed = np.maximum(self.allowed.sum(axis=0), 1)
-        Z[5:5 + G] = self.allowed / n_allowed
-        Z[5 + G:] = np.maximum(self.allowed * np.maximum(self.T_req, 0.0) / KNM, self.Tg_min)
+        Z[self.W] = self.allowed / n_allowed
+        Z[self.TG] = np.maximum(self.allowed * np.maximum(self.T_req, 0.0) / KNM, self.Tg_min)
         Z[I_B] = np.where(self.moving, np.maximum(-self.T_req, 0.0) / KNM, 0.0)
         return self.join(S, Z)
 
@@ -289,7 +296,7 @@ class CollocationTranscription(PowerManagementProblem):
         """Initial guess from a hybrid result's time series on this cycle (the results schema, one row per
         interval): its SOC (and gas temperature), strokes, clutch (engaged where the stroke is not zero) and
         gears."""
-        truck, G = self.truck, self.G
+        truck = self.truck
         T_amb = truck.thermal.ambient_temperature_k
         S, Z = self.split(self.initial_guess())
         S[0, :-1] = ts["soc"].to_numpy()
@@ -306,18 +313,28 @@ class CollocationTranscription(PowerManagementProblem):
         share = np.maximum(self.T_req - T_pm, 0.0)
         Z[I_B] = np.where(self.moving, np.maximum(-(self.T_req - T_pm), 0.0), 0.0) / KNM
         gears = ts["gear"].to_numpy().astype(int)
-        onehot = ((np.arange(1, G + 1)[:, None] == gears[None, :]) & self.allowed).astype(float)
-        onehot[:, onehot.sum(axis=0) == 0] = (self.allowed / np.maximum(self.allowed.sum(axis=0), 1))[
-            :, onehot.sum(axis=0) == 0]
-        Z[5:5 + G] = onehot
-        Z[5 + G:] = np.maximum(self.allowed * share / KNM, self.Tg_min)
+        onehot = (self.onehot(gears) & self.allowed).astype(float)
+        neutral = self.neutral_ok & (gears == 0)
+        # a gear the speed does not allow: the allowed ones weighted equally
+        none = (onehot.sum(axis=0) == 0) & ~neutral
+        onehot[:, none] = (self.allowed / np.maximum(self.allowed.sum(axis=0), 1))[:, none]
+        Z[self.W] = onehot
+        Z[self.I_N] = neutral
+        Z[self.TG] = np.maximum(self.allowed * share / KNM, self.Tg_min)
         return self.join(S, Z)
 
+    def onehot(self, gears: np.ndarray) -> np.ndarray:
+        """(G, N) bool: interval k in gear g (none where stopped or in neutral, gear 0)."""
+        return (np.arange(1, self.G + 1)[:, None] == np.asarray(gears)[None, :]) & self.moving[None, :]
+
     def solution_gears(self, x: np.ndarray) -> np.ndarray:
-        """Gear (0 stopped) of a solution ``x``: the heaviest weight among the allowed gears."""
+        """Gear (0 stopped or neutral) of a solution ``x``: the heaviest weight among the allowed gears and
+        neutral (where it is a choice; a gear wins a tie)."""
         _, Z = self.split(x)
-        w = Z[5:5 + self.G]
-        return np.where(self.moving, np.argmax(np.where(self.allowed, w, -1.0), axis=0) + 1, 0)
+        w = np.where(self.allowed, Z[self.W], -1.0)
+        gear = np.argmax(w, axis=0) + 1
+        gear = np.where(self.neutral_ok & (Z[self.I_N] > w.max(axis=0)), 0, gear)
+        return np.where(self.moving, gear, 0)
 
     def clutch_state(self, x: np.ndarray) -> np.ndarray:
         """Clutch state (0/1) of an integer solution ``x``."""
@@ -330,26 +347,28 @@ class CollocationTranscription(PowerManagementProblem):
         propshaft torques ``T_pm_nm`` [N m] per interval, the gear (0 stopped) and the clutch (0/1). The gear
         carries the engine's share T_req - T_pm (at least its lowest torque), the brake what the PM gives beyond
         the demand."""
-        G = self.G
         Z = np.zeros((self.nz, self.cycle.n_intervals))
         Z[I_XP], Z[I_XM], Z[I_E] = np.maximum(strokes, 0.0), np.maximum(-strokes, 0.0), engaged
         Z[I_TPM] = T_pm_nm / KNM
         T_eng = np.where(self.moving, self.T_req - T_pm_nm, 0.0)
-        onehot = (np.arange(1, G + 1)[:, None] == gears[None, :]) & self.moving[None, :]
-        Z[5:5 + G] = onehot
-        Z[5 + G:] = np.maximum(onehot * np.maximum(T_eng, 0.0) / KNM, self.Tg_min * onehot)
-        Z[I_B] = np.where(self.moving, Z[5 + G:].sum(axis=0) - T_eng / KNM, 0.0)
+        onehot = self.onehot(gears)
+        Z[self.W] = onehot
+        Z[self.I_N] = self.moving & (gears == 0)
+        Z[self.TG] = np.maximum(onehot * np.maximum(T_eng, 0.0) / KNM, self.Tg_min * onehot)
+        Z[I_B] = np.where(self.moving, Z[self.TG].sum(axis=0) - T_eng / KNM, 0.0)
         return self.join(S, Z)
 
     def integer_guess(self, x: np.ndarray, gears: np.ndarray, engaged: np.ndarray) -> np.ndarray:
         """The previous solution projected on the fixed gears and clutch (the gear carries the engine's share)."""
-        G = self.G
         S, Z = self.split(x)
         Z = Z.copy()
-        share = np.sum(Z[5:5 + G] * Z[5 + G:], axis=0)
-        onehot = (np.arange(1, G + 1)[:, None] == gears[None, :]) & self.moving[None, :]
-        Z[5:5 + G] = onehot
-        Z[5 + G:] = np.maximum(onehot * share, self.Tg_min * onehot)
+        share = np.sum(Z[self.W] * Z[self.TG], axis=0)
+        onehot = self.onehot(gears)
+        Z[self.W] = onehot
+        Z[self.I_N] = self.moving & (gears == 0)
+        # in neutral the engine path delivers nothing: the brake takes what the PM gives beyond the demand
+        Z[I_B] = np.where(self.moving & (gears == 0), np.maximum(Z[I_TPM] - self.T_req / KNM, 0.0), Z[I_B])
+        Z[self.TG] = np.maximum(onehot * share, self.Tg_min * onehot)
         Z[I_E] = engaged * (self.ratio > 0)
         Z[I_XP] *= Z[I_E]
         Z[I_XM] *= Z[I_E]

@@ -88,6 +88,9 @@ def budget_choice(H: np.ndarray, D: np.ndarray, budget: float) -> tuple[np.ndarr
     return min(candidates, key=lambda c: abs(c[1]))
 
 
+SHARE_ZERO_NM = 1e-3  # [N m] an engine-path share this close to zero is zero (best_gears)
+
+
 class PowerManagementProblem:
     """The benchmark problem for one truck, cycle and fidelity, as both methods share it (module docstring).
 
@@ -287,7 +290,11 @@ class PowerManagementProblem:
         """Best gear per interval for the engine's share T_req - T_pm + b, from the model (the DP's rule); where no
         gear can deliver that share (a PM torque short of what the engine needs beside it), the gear ``fallback``
         (e.g. the solution's own), which must be allowed."""
-        rate, gear = best_gear(self.truck, self.cycle.v_mean, self.cycle.accel, self.T_req - T_pm + brake)
+        share = self.T_req - T_pm + brake
+        # a relaxed solution in neutral (weight 1) leaves the gears' weights at IPOPT's interior ~1e-9, so its share
+        # is a hair above zero; SHARE_ZERO_NM decides it as the zero it is (the neutral rule needs share <= 0)
+        share = np.where(np.abs(share) < SHARE_ZERO_NM, 0.0, share)
+        rate, gear = best_gear(self.truck, self.cycle.v_mean, self.cycle.accel, share)
         # best_gear answers gear 1 where no gear can deliver; gear 1 may not be allowed at that speed, and a gear
         # the interval's model does not evaluate would run without fuel or limits in the integer solve
         return np.where(self.moving, np.where(np.isfinite(rate), gear, fallback), 0)
