@@ -4,7 +4,6 @@
 name: dp_benchmark_convex
 vehicle_overrides:
   engine.map_fit: convex
-  transmission.neutral_while_moving: false   # as the collocation method (no neutral while moving)
 task: dp
 powertrain: hybrid
 design:

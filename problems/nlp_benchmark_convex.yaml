@@ -6,7 +6,6 @@
 name: nlp_benchmark_convex
 vehicle_overrides:
   engine.map_fit: convex
-  transmission.neutral_while_moving: false   # as the collocation method (no neutral while moving)
 task: benchmark
 powertrain: hybrid
 design:

@@ -13,8 +13,6 @@ design:
   acc_gas_volume_min_l: 105.1
   acc_gas_mass_kg: 24.7
   acc_fluid_volume_l: 111.9
-vehicle_overrides:   # the collocation method does not model neutral while moving (docs/collocation.md)
-  transmission.neutral_while_moving: false
 cycle: fmtv
 model:
   accumulator: adiabatic

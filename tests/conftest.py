@@ -14,8 +14,9 @@ def fmtv_vehicle():
 
 @pytest.fixture(scope="session")
 def no_neutral_vehicle(fmtv_vehicle):
-    """The FMTV vehicle without neutral while moving: the model the collocation method poses (docs/collocation.md),
-    and that of the DP runs it is checked against."""
+    """The FMTV vehicle without neutral while moving (vehicle option ``transmission.neutral_while_moving``): the
+    model of the collocation tests whose measured figures were taken on it, and of the DP runs they are checked
+    against."""
     v = copy.deepcopy(fmtv_vehicle)
     v["transmission"]["neutral_while_moving"] = False
     return v
@@ -35,7 +36,7 @@ def hybrid_truck(fmtv_vehicle):
 @pytest.fixture(scope="session")
 def thermal_dp_on_launches(no_neutral_truck, launch_cycle):
     """The 201 x 21 thermal DP on the two-launch cycle, SOC 0.3 -> 0.3 (for the tests of both NLP methods; without
-    neutral while moving, which the collocation method does not pose).
+    neutral while moving, the model of their measured figures).
 
     One of the costliest fixtures (43 s of the whole run on a loaded 2-core machine): a test that uses it is marked
     ``slow``."""

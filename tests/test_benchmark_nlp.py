@@ -24,7 +24,7 @@ from hhv_nlp.ocp.window_search import window_reallocation
 
 @pytest.fixture(scope="module")
 def truck(no_neutral_truck):
-    return no_neutral_truck  # the collocation method's model (no neutral while moving)
+    return no_neutral_truck  # the model these tests' measured figures were taken on (no neutral while moving)
 
 
 @pytest.fixture(scope="module")
@@ -59,6 +59,26 @@ def test_nlp_and_dp_agree_on_a_short_cycle(solved):
     first_stop = (c.accel < -0.5) & moving & (c.time_s[:-1] < 38)
     assert first_stop.sum() == 12
     assert np.all(nlp.x[first_stop] < 0) and np.all(dp.x[first_stop] < 0)
+
+
+@pytest.mark.slow
+def test_collocation_poses_neutral_while_moving(hybrid_truck, launch_cycle):
+    """With neutral while moving (the vehicle file's default) the collocation method launches on the PM alone in
+    neutral, the engine idling, as the DP does; against the 801-point DP on the same model it keeps the tolerance
+    of the test above (measured +0.76 %, without neutral +0.79 %)."""
+    from hhv_nlp.models.engine_path import neutral_point
+
+    c, truck = launch_cycle, hybrid_truck
+    assert truck.neutral_while_moving
+    nlp = solve_benchmark(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions())
+    dp = solve_dp(truck, c, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801))
+    T_req = truck.driveline.propshaft_torque_demand(truck.wheel_force(c))
+    assert_integer_solution(c, nlp, 0.3, T_req)
+    moving = c.v_mean > 1e-3
+    n = np.nonzero(moving & (nlp.gear == 0))[0]
+    assert len(n) >= 0.5 * (moving & (dp.gear == 0)).sum() > 0
+    np.testing.assert_allclose(nlp.fuel_g[n], float(neutral_point(truck)[2]) * c.dt[n], rtol=1e-9)
+    assert -0.002 <= nlp.total_cost / dp.total_cost - 1.0 <= 0.01
 
 
 @pytest.mark.slow

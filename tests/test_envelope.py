@@ -18,10 +18,8 @@ from hhv_nlp.ocp.pm_options import BenchmarkOptions
 from hhv_nlp.ocp.pm_problem import KNM, P_APROP, P_WPROP, budget_choice
 from hhv_nlp.ocp.power_management import solve_benchmark
 
-ENVELOPE = BenchmarkOptions(method="envelope")  # the defaults a problem file gets
-# with the clutch search (internal, off by default): on the two-launch cycle, SOC 0.3 -> 0.3, the defaults end
-# +0.62 % above the 801-point DP, the search brings it within 0.5 % (docs/envelope.md)
-SEARCHED = BenchmarkOptions(method="envelope", clutch_search_passes=16)
+ENVELOPE = BenchmarkOptions(method="envelope")  # the defaults a problem file gets (the clutch search included)
+NO_SEARCH = BenchmarkOptions(method="envelope", clutch_search_passes=0)
 
 
 class Reported:
@@ -57,8 +55,9 @@ def truck(hybrid_truck):
 
 @pytest.fixture(scope="module")
 def solved(truck, launch_cycle):
-    """The envelope method with the clutch search and the 801-point DP on the two-launch cycle, SOC 0.3 -> 0.3."""
-    return (launch_cycle, solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3, SEARCHED),
+    """The envelope method and the 801-point DP on the two-launch cycle, SOC 0.3 -> 0.3 (neutral while moving on,
+    the vehicle file's default)."""
+    return (launch_cycle, solve_benchmark(truck, launch_cycle, "adiabatic", 0.3, 0.3, ENVELOPE),
             solve_dp(truck, launch_cycle, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801)))
 
 
@@ -104,7 +103,7 @@ def test_fuel_table_is_the_engine_models_best_gear_and_never_rises_with_pm_torqu
 @pytest.mark.slow
 def test_relaxed_bound_is_below_the_integer_result_and_the_dp(truck, solved):
     c, nlp, dp = solved
-    assert_integer_solution(c, nlp, 0.3)
+    assert_integer_solution(c, nlp, 0.3, truck.driveline.propshaft_torque_demand(truck.wheel_force(c)))
     assert nlp.relaxed_cost <= dp.total_cost + 1e-9
     assert nlp.status in SUCCESS
 
@@ -122,10 +121,12 @@ def test_envelope_and_dp_agree_on_a_short_cycle(solved):
 def test_integer_fuel_is_the_engine_model_at_the_solutions_gear_and_torque(truck, solved):
     """Per interval, the integer NLP's fuel is the engine map at the gear it reports and the engine's share of the
     demand (T_req - T_pm, braked below zero; in a locked gear at least the torque that keeps the engine's own torque
-    TG_MARGIN above zero), evaluated outside the NLP."""
+    TG_MARGIN above zero), evaluated outside the NLP; in neutral, the idle fuel."""
     c, nlp, _ = solved
     model = EnvelopeNLP(truck, c, "adiabatic", 0.3, 0.3, ENVELOPE)
     moving = model.moving
+    n = np.nonzero(moving & (nlp.gear == 0))[0]
+    np.testing.assert_allclose(nlp.fuel_g[n], float(neutral_point(truck)[2]) * c.dt[n], rtol=1e-9)
     k = np.nonzero(moving & (nlp.gear > 0))[0]
     g = nlp.gear[k] - 1
     t_min = model.Tg_min[g, k]
@@ -134,31 +135,43 @@ def test_integer_fuel_is_the_engine_model_at_the_solutions_gear_and_torque(truck
     rows = np.arange(len(k))
     rate = truck.engine.fuel_rate(w_e[g, rows], T_e[g, rows], truck.engine_scale)
     np.testing.assert_allclose(nlp.fuel_g[k], rate * c.dt[k], rtol=1e-5, atol=1e-6)
-    assert len(k) == moving.sum()  # without neutral while moving (the default) a gear wherever the truck moves
+    assert len(k) + len(n) == moving.sum()
 
 
 @pytest.mark.slow
-def test_envelope_poses_neutral_while_moving(fmtv_vehicle, launch_cycle):
-    """With transmission.neutral_while_moving the launches start in neutral on the PM alone: there the engine idles
-    for the accessories and the PM and the brakes cover the demand. Against the DP on the same model the method does
-    not reach the issue's 0.5 % with neutral (measured +1.16 % here, +0.64 % on WVU city): why neutral is off by
-    default (docs/models.md §2)."""
+def test_envelope_poses_neutral_while_moving(truck, solved):
+    """Neutral while moving (the vehicle file's default): the launches start in neutral on the PM alone, where the
+    engine idles for the accessories and the PM and the brakes cover the demand, as in the DP's solution."""
+    c, nlp, dp = solved
+    assert truck.neutral_while_moving
+    T_req = truck.driveline.propshaft_torque_demand(truck.wheel_force(c))
+    assert_integer_solution(c, nlp, 0.3, T_req)
+    moving = c.v_mean > 1e-3
+    n_nlp, n_dp = (moving & (nlp.gear == 0)).sum(), (moving & (dp.gear == 0)).sum()
+    assert n_dp > 0 and n_nlp >= n_dp // 2
+
+
+@pytest.mark.slow
+def test_clutch_search_brings_the_envelope_within_the_tolerance_with_neutral_and_fuel_cut(fmtv_vehicle, truck,
+                                                                                        launch_cycle, solved):
+    """Without its clutch search the envelope method ends above the 801-point DP by more than the issue's 0.5 %
+    with neutral while moving on this cycle (measured +1.16 %), with the search (the default) within it; with fuel
+    cut on overrun as well (docs/envelope.md)."""
     import copy
 
     from hhv_nlp.models.powertrain import build_truck
 
+    c, searched, dp = solved
+    bare = solve_benchmark(truck, c, "adiabatic", 0.3, 0.3, NO_SEARCH)
+    assert bare.total_cost / dp.total_cost - 1.0 > 0.005
+    assert abs(searched.total_cost / dp.total_cost - 1.0) <= 0.005
     v = copy.deepcopy(fmtv_vehicle)
-    v["transmission"]["neutral_while_moving"] = True
-    truck = build_truck(v, v["design"])
-    c = launch_cycle
-    nlp = solve_benchmark(truck, c, "adiabatic", 0.3, 0.3, ENVELOPE)
-    dp = solve_dp(truck, c, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801))
-    T_req = truck.driveline.propshaft_torque_demand(truck.wheel_force(c))
-    assert_integer_solution(c, nlp, 0.3, T_req)
-    n = np.nonzero((c.v_mean > 1e-3) & (nlp.gear == 0))[0]
-    assert len(n) > 0
-    np.testing.assert_allclose(nlp.fuel_g[n], float(neutral_point(truck)[2]) * c.dt[n], rtol=1e-9)
-    assert 0.0 <= nlp.total_cost / dp.total_cost - 1.0 <= 0.015
+    v["engine"]["fuel_cut_overrun"] = True
+    cut = build_truck(v, v["design"])
+    nlp = solve_benchmark(cut, c, "adiabatic", 0.3, 0.3, ENVELOPE)
+    dp_cut = solve_dp(cut, c, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801))
+    assert abs(nlp.total_cost / dp_cut.total_cost - 1.0) <= 0.005
+    assert nlp.total_cost < searched.total_cost  # the dragged engine brakes for no fuel
 
 
 @pytest.mark.slow
