@@ -8,10 +8,10 @@ Each row is the model of the row before with one change, from the model before t
    per-row Willans extrapolation, the PM stroke solved at the interval's starting pressure;
 1. the map scaled in speed and torque onto 246 kW at 2400 rpm, governor from the end of the curve to 2800 rpm;
 2. zero-load fuel from the Chen-Flynn friction model;
-3. the PM stroke solved at the mean pressure difference its torque is taken at: the packaged model.
-Two last rows add, each alone on the packaged model, the options that are off by default (docs/models.md): neutral
-while moving (the hybrid's rules and DP may idle the engine in neutral) and fuel cut on overrun with the
-closed-throttle drag.
+3. the PM stroke solved at the mean pressure difference its torque is taken at;
+4. neutral while moving (the hybrid's rules and DP may idle the engine in neutral): the packaged model.
+The last row adds to the packaged model the option that is off by default (docs/models.md): fuel cut on overrun
+with the closed-throttle drag.
 
 Every row keeps the packaged truck's calibrated rolling resistance and accessory load, so the conventional column
 shows what each item does to the baseline too. Conventional: stock schedule, engine scale 1. Rules: baseline
@@ -30,18 +30,16 @@ from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.problem import load_vehicle
 from hhv_nlp.simulate import simulate_conventional, simulate_hybrid
 
-BEFORE = {"engine": {"map_scaling": "torque", "high_idle_speed_rpm": 2700.0, "zero_load_fuel": "willans"}}
-PACKAGED = {"engine": {"map_scaling": "speed_and_torque", "high_idle_speed_rpm": 2800.0, "zero_load_fuel": "friction",
-                       "fuel_cut_overrun": False}, "transmission": {"neutral_while_moving": False}}
-STEPS = [  # (label, changes to the vehicle file, PM stroke at the mean pressure)
+BEFORE = {"engine": {"map_scaling": "torque", "high_idle_speed_rpm": 2700.0, "zero_load_fuel": "willans",
+                     "fuel_cut_overrun": False}, "transmission": {"neutral_while_moving": False}}
+STEPS = [  # (label, changes to the vehicle file, cumulative; PM stroke at the mean pressure)
     ("0 before", BEFORE, False),
     ("1 + map in speed and torque, governor", {"engine": {"map_scaling": "speed_and_torque",
                                                           "high_idle_speed_rpm": 2800.0}}, False),
     ("2 + friction zero-load fuel", {"engine": {"zero_load_fuel": "friction"}}, False),
-    ("3 + PM stroke at the mean pressure (packaged model)", {}, True),
-    ("(option) packaged + neutral while moving", {"transmission": {"neutral_while_moving": True}}, True),
-    ("(option) packaged + fuel cut with closed-throttle drag", {**PACKAGED, "engine": {
-        **PACKAGED["engine"], "fuel_cut_overrun": True}}, True),
+    ("3 + PM stroke at the mean pressure", {}, True),
+    ("4 + neutral while moving (packaged model)", {"transmission": {"neutral_while_moving": True}}, True),
+    ("(option) packaged + fuel cut with closed-throttle drag", {"engine": {"fuel_cut_overrun": True}}, True),
 ]
 
 
