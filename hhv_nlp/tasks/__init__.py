@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from hhv_nlp.tasks import acceleration, benchmark, dp, gradeability, simulate
+from hhv_nlp.tasks import acceleration, benchmark, dp, gradeability, sequential_design, simulate
 
 
 @dataclass(frozen=True)
@@ -26,4 +26,4 @@ class Task:
 
 
 TASKS: dict[str, Task] = {m.NAME: Task(m.NAME, m.options, m.run)
-                          for m in (simulate, acceleration, gradeability, dp, benchmark)}
+                          for m in (simulate, acceleration, gradeability, dp, benchmark, sequential_design)}

@@ -1,0 +1,56 @@
+"""Figures of a design study (task ``sequential_design``): feasibility of the hypercube (paper Fig. 14) and the SQP
+runs' convergence."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from hhv_nlp.models.design import DESIGN_BOUNDS, DESIGN_NAMES  # noqa: E402
+
+
+def figure_feasibility(cube, table2, path: Path) -> None:
+    """Each Table 2 quantity (0 -> target time, the grade speeds) and the fuel economy against each design variable,
+    the feasible points filled, the limits dashed."""
+    rows = [("time_0_target_s", f"0-{table2.target_speed_mph:g} mph [s]", table2.limit_s)]
+    rows += [(f"grade_{g:g}_mph", f"{g:g} % grade [mph]", v) for g, v in zip(table2.grades_percent,
+                                                                             table2.min_speeds_mph, strict=True)]
+    rows += [("charge_neutral_mpg", "fuel economy [mpg]", None)]
+    fig, axes = plt.subplots(len(rows), len(DESIGN_NAMES), figsize=(2.3 * len(DESIGN_NAMES), 2.0 * len(rows)),
+                             sharey="row", squeeze=False)
+    ok = cube["feasible"].to_numpy(bool)
+    for i, (col, label, limit) in enumerate(rows):
+        for j, name in enumerate(DESIGN_NAMES):
+            ax = axes[i, j]
+            ax.plot(cube[name][~ok], cube[col][~ok], "o", mfc="none", mec="0.5", ms=4, label="infeasible")
+            ax.plot(cube[name][ok], cube[col][ok], "o", color="C0", ms=4, label="feasible")
+            if limit is not None:
+                ax.axhline(limit, color="C3", ls="--", lw=1)
+            if i == len(rows) - 1:
+                unit = DESIGN_BOUNDS[name][2]
+                ax.set_xlabel(f"{name} [{unit}]" if unit != "-" else name, fontsize=8)
+            if j == 0:
+                ax.set_ylabel(label, fontsize=8)
+            ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def figure_convergence(runs: list[dict], path: Path) -> None:
+    """The objective at each SLSQP iteration of every run."""
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for i, r in enumerate(runs):
+        ax.plot(range(len(r["history_mpg"])), r["history_mpg"], "o-", ms=3, label=f"run {i + 1}")
+    ax.set_xlabel("SLSQP iteration")
+    ax.set_ylabel("charge-neutral fuel economy [mpg]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
