@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from hhv_nlp.models.design import DESIGN_NAMES
-from hhv_nlp.sequential.evaluation import DesignEvaluator, DesignSpace, Table2
+from hhv_nlp.sequential.evaluation import DesignEvaluator, DesignSpace, PerformanceTable, Table2
 from hhv_nlp.sequential.hypercube import maximin_hypercube, min_distance
 from hhv_nlp.sequential.multistart import best_feasible, evaluate_points, objective_mpg, sqp_run
 
@@ -30,6 +30,23 @@ def test_design_space_maps_the_unit_cube_onto_its_bounds_and_back():
     np.testing.assert_allclose(space.unit(space.design(u)), u, rtol=1e-12)
     held = DesignSpace(lower=(0.94,) + space.lower[1:], upper=(0.94,) + space.upper[1:])
     assert held.free.tolist() == [False] + [True] * 5 and held.unit(held.design(u))[0] == 0.0
+
+
+def test_performance_table_passes_through_its_scales_and_keeps_monotone_data_monotone():
+    """PCHIP through the tabulated scales: exact at them, a straight line reproduced, monotone data kept monotone
+    between them, clipped to the table's range."""
+    scales = tuple(np.linspace(0.9, 1.1, 5))
+    t = tuple(30.0 - 10.0 * s for s in scales)  # a straight line
+    v = tuple((50.0 + 40.0 * (s - 0.9) ** 0.5, 40.0 + 100.0 * (s - 0.9) ** 2) for s in scales)
+    table = PerformanceTable(scales, t, v)
+    for s, ti, vi in zip(scales, t, v, strict=True):
+        got = table(s)
+        assert got["time_s"] == pytest.approx(ti, rel=1e-12) and got["grade_speeds_mph"] == pytest.approx(vi)
+    fine = np.linspace(0.9, 1.1, 201)
+    assert all(table(s)["time_s"] == pytest.approx(30.0 - 10.0 * s, rel=1e-12) for s in fine)
+    speeds = np.array([table(s)["grade_speeds_mph"] for s in fine])
+    assert np.all(np.diff(speeds, axis=0) >= -1e-12)
+    assert table(1.5)["time_s"] == pytest.approx(t[-1])
 
 
 def test_best_feasible_takes_the_highest_feasible_objectives():
@@ -121,6 +138,9 @@ solver:
     assert run["feasible"] and run["fuel_economy_mpg"] >= cube.loc[cube["feasible"], "charge_neutral_mpg"].max()
     assert summary["design"] == run["optimum"]
     assert (out / "feasibility.png").is_file() and (out / "convergence.png").is_file()
+    # the engine scale held: no interpolation, and the re-check by the NLPs is the evaluation's own
+    assert summary["table2_interpolation"] is None
+    assert summary["table2_recheck"]["margins"]["acceleration"] == pytest.approx(run["margins"]["acceleration"])
 
 
 def test_design_space_errors_name_the_key(tmp_path, capsys):

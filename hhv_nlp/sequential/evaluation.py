@@ -12,9 +12,11 @@ Constraints, each as a margin that is >= 0 when met:
   empty state, without which no state of charge is allowed (the simulation is then not run).
 
 The truck's mass does not depend on the design, so with the accumulator empty and the engine alone the Table 2
-constraints see the engine scale s only: they are computed once per distinct s (:meth:`DesignEvaluator.performance`,
-cached). The peak pressure is held to p_max by the rules themselves (they reduce the stroke where the pressure would
-pass it), so it is reported, not constrained.
+constraints see the engine scale s only: they are computed by the NLPs once per distinct s
+(:meth:`DesignEvaluator.exact_performance`, cached), or, for a study over a range of s, on TABLE_SCALES scales
+across it and interpolated (:class:`PerformanceTable`, shape-preserving cubic, its error at the midpoints measured
+by the NLPs and reported; the study's optimum is checked by the NLPs). The peak pressure is held to p_max by the
+rules themselves (they reduce the stroke where the pressure would pass it), so it is reported, not constrained.
 """
 
 from __future__ import annotations
@@ -68,6 +70,54 @@ class Table2:
     min_speeds_mph: tuple[float, ...] = (55.0, 45.0)
 
 
+TABLE_SCALES = 9  # engine scales the Table 2 quantities are computed at for a study over a range of s
+
+
+@dataclass(frozen=True)
+class PerformanceTable:
+    """The Table 2 quantities at a few engine scales, interpolated between them (PCHIP: monotone where the data
+    are, no overshoot), with the largest error found at the midpoints."""
+
+    scales: tuple[float, ...]
+    time_s: tuple[float, ...]
+    grade_speeds_mph: tuple[tuple[float, ...], ...]  # per scale, per grade
+    max_error: dict = field(default_factory=dict)  # largest |interpolated - NLP| at the midpoints, per quantity
+
+    def __call__(self, engine_scale: float) -> dict:
+        from scipy.interpolate import PchipInterpolator
+
+        s = np.clip(float(engine_scale), self.scales[0], self.scales[-1])
+        t = float(PchipInterpolator(self.scales, self.time_s)(s))
+        v = PchipInterpolator(self.scales, np.asarray(self.grade_speeds_mph), axis=0)(s)
+        return {"time_s": t, "grade_speeds_mph": [float(x) for x in np.atleast_1d(v)]}
+
+
+def _exact(evaluate: DesignEvaluator, s: float) -> dict:
+    return evaluate.exact_performance(s)
+
+
+def performance_table(evaluate: DesignEvaluator, lo: float, hi: float, run_all, executor, n: int = TABLE_SCALES,
+                      quiet: bool = True) -> PerformanceTable:
+    """:class:`PerformanceTable` of ``evaluate``'s truck on ``n`` scales over [lo, hi], and its error at the n - 1
+    midpoints, each point an NLP task of ``run_all`` on ``executor``."""
+    grid = np.linspace(lo, hi, n)
+    mids = 0.5 * (grid[1:] + grid[:-1])
+
+    def progress(k, total, _):
+        if not quiet:
+            print(f"  Table 2 at engine scale {k}/{total} (acceleration and gradeability NLPs)", flush=True)
+    got = run_all(_exact, [(evaluate, float(s)) for s in np.r_[grid, mids]], executor, progress)
+    table = PerformanceTable(tuple(grid), tuple(g["time_s"] for g in got[:n]),
+                             tuple(tuple(g["grade_speeds_mph"]) for g in got[:n]))
+    err = {"time_s": 0.0, "grade_speeds_mph": 0.0}
+    for s, exact in zip(mids, got[n:], strict=True):
+        est = table(s)
+        err["time_s"] = max(err["time_s"], abs(est["time_s"] - exact["time_s"]))
+        err["grade_speeds_mph"] = max(err["grade_speeds_mph"], float(np.max(np.abs(
+            np.subtract(est["grade_speeds_mph"], exact["grade_speeds_mph"])))))
+    return PerformanceTable(table.scales, table.time_s, table.grade_speeds_mph, err)
+
+
 @dataclass
 class DesignEvaluator:
     """Evaluates designs of one truck on one cycle (module docstring).
@@ -87,6 +137,7 @@ class DesignEvaluator:
     soc_initial: float = 0.5
     controller: str = "baseline_rules"
     table2: Table2 = field(default_factory=Table2)
+    table: PerformanceTable | None = None  # Table 2 interpolated over s (None: the NLPs at every distinct s)
     _performance: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -97,6 +148,11 @@ class DesignEvaluator:
         return ["acceleration"] + [f"grade_{g:g}" for g in self.table2.grades_percent] + ["trace", "precharge"]
 
     def performance(self, engine_scale: float) -> dict:
+        """Table 2 at engine scale ``engine_scale``: from :attr:`table` where there is one, else
+        :meth:`exact_performance`."""
+        return self.table(engine_scale) if self.table is not None else self.exact_performance(engine_scale)
+
+    def exact_performance(self, engine_scale: float) -> dict:
         """Table 2 at engine scale ``engine_scale`` (engine only, accumulator empty): the 0 -> target time [s] and
         the highest steady speed on each grade [mph], by the NLPs; cached per scale."""
         from hhv_nlp.models.powertrain import build_truck
@@ -114,6 +170,14 @@ class DesignEvaluator:
             self._performance[key] = {"time_s": float(acc["time_s"]), "grade_speeds_mph": grades}
         return self._performance[key]
 
+    def performance_margins(self, perf: dict) -> dict:
+        """The Table 2 margins (>= 0 when met) of :meth:`performance`'s figures."""
+        o = self.table2
+        margins = {"acceleration": o.limit_s - perf["time_s"]}
+        for g, v_min, v in zip(o.grades_percent, o.min_speeds_mph, perf["grade_speeds_mph"], strict=True):
+            margins[f"grade_{g:g}"] = v - v_min
+        return margins
+
     def __call__(self, design: dict) -> dict:
         """One design (by name, Table 1 units): fuel economy, the constraint margins (module docstring) and whether
         every one is met."""
@@ -123,11 +187,8 @@ class DesignEvaluator:
         from hhv_nlp.simulate import simulate_hybrid
 
         t0 = time.perf_counter()
-        o = self.table2
         perf = self.performance(design["engine_scale"])
-        margins = {"acceleration": o.limit_s - perf["time_s"]}
-        for g, v_min, v in zip(o.grades_percent, o.min_speeds_mph, perf["grade_speeds_mph"], strict=True):
-            margins[f"grade_{g:g}"] = v - v_min
+        margins = self.performance_margins(perf)
         d = truck_fields(Design.from_mapping(design))["accumulator"]
         th = acc.AccumulatorThermal(ambient_temperature_k=self.vehicle["accumulator"]["ambient_temperature_k"])
         precharge = float(acc.precharge_pressure(d, th)) / 1e5

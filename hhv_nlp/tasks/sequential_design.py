@@ -56,7 +56,7 @@ def run(problem, quiet: bool = True):
     import pandas as pd
 
     from hhv_nlp.results import Results
-    from hhv_nlp.sequential.evaluation import DesignEvaluator, DesignSpace, Table2
+    from hhv_nlp.sequential.evaluation import DesignEvaluator, DesignSpace, Table2, performance_table
     from hhv_nlp.sequential.hypercube import maximin_hypercube
     from hhv_nlp.sequential.multistart import (
         best_feasible,
@@ -64,6 +64,7 @@ def run(problem, quiet: bool = True):
         evaluate_points,
         multistart,
         objective_mpg,
+        run_all,
     )
 
     o = problem.solver
@@ -80,7 +81,10 @@ def run(problem, quiet: bool = True):
         print(f"  hypercube: {len(designs)} points, maximin of {o['hypercube_candidates']} candidates (minimum "
               f"distance {info['min_distance']:.4f} in the unit cube); {o['workers']} worker(s)")
     executor = default_executor(o["workers"])
+    s_lo, s_hi = o["design_space"]["engine_scale"]
     try:
+        if s_hi > s_lo:  # the Table 2 quantities tabulated over the scales (sequential/evaluation.py)
+            evaluate.table = performance_table(evaluate, s_lo, s_hi, run_all, executor, quiet=quiet)
         points = evaluate_points(evaluate, designs, executor, quiet)
         t_cube = time.perf_counter() - t0
         starts = best_feasible(points, o["starts"])
@@ -97,11 +101,21 @@ def run(problem, quiet: bool = True):
     ok_runs = [r for r in runs if r["feasible"]]
     best = max(ok_runs, key=lambda r: r["fuel_economy_mpg"]) if ok_runs else None
     cube_best = max(feasible, key=objective_mpg)
+    chosen = best["evaluation"] if best else cube_best
+    # the chosen design's Table 2 by the NLPs themselves (the evaluations may have interpolated them)
+    exact = evaluate.exact_performance(chosen["design"]["engine_scale"])
+    recheck = {"time_0_target_s": exact["time_s"], "grade_speeds_mph": exact["grade_speeds_mph"],
+               "margins": evaluate.performance_margins(exact)}
+    recheck["feasible"] = bool(all(m >= 0 for m in recheck["margins"].values()))
     summary = {
         "design": best["optimum"] if best else cube_best["design"],
         "fuel_economy_mpg": best["fuel_economy_mpg"] if best else objective_mpg(cube_best),
         "objective": "charge-neutral fuel economy of the rules' run [mpg]",
-        "controller": problem.controller, "p_max_bar": evaluate.p_max_bar,
+        "controller": problem.controller, "p_max_bar": evaluate.p_max_bar, "table2_recheck": recheck,
+        "table2_interpolation": None if evaluate.table is None else {
+            "engine_scales": list(evaluate.table.scales), "time_0_target_s": list(evaluate.table.time_s),
+            "grade_speeds_mph": [list(v) for v in evaluate.table.grade_speeds_mph],
+            "max_error_at_midpoints": evaluate.table.max_error},
         "hypercube": {"points": len(points), "feasible": len(feasible), "candidates": o["hypercube_candidates"],
                       "seed": o["seed"], "min_distance": info["min_distance"],
                       "best_feasible_mpg": objective_mpg(cube_best), "seconds": t_cube},
@@ -113,6 +127,14 @@ def run(problem, quiet: bool = True):
                    "solve_seconds": time.perf_counter() - t0},
     }
     lines = [f"hypercube: {len(feasible)} of {len(points)} points feasible, best {objective_mpg(cube_best):.3f} mpg"]
+    if evaluate.table is not None:
+        e = evaluate.table.max_error
+        lines.append(f"Table 2 interpolated over {len(evaluate.table.scales)} engine scales (largest error at the "
+                     f"midpoints {e['time_s']:.3f} s, {e['grade_speeds_mph']:.3f} mph)")
+    lines.append(f"chosen design re-checked by the NLPs: 0-{o['target_speed_mph']:g} mph {exact['time_s']:.2f} s, "
+                 + ", ".join(f"{g:g} %: {v:.2f} mph" for g, v in zip(o["grades_percent"], exact["grade_speeds_mph"],
+                                                                      strict=True))
+                 + (" (every limit met)" if recheck["feasible"] else " (a limit NOT met)"))
     lines += [f"run {i + 1}: {r['start_mpg']:.3f} -> {r['fuel_economy_mpg']:.3f} mpg "
               f"({'feasible' if r['feasible'] else 'INFEASIBLE'}, {r['iterations']} iterations)"
               for i, r in enumerate(runs)]
