@@ -8,7 +8,7 @@ powertrain: hybrid
 controller: baseline_rules
 cycle: fmtv
 model:
-  accumulator: adiabatic
+  accumulator: thermal
 soc:
   initial: 0.5
 solver:

@@ -1,6 +1,6 @@
 """Rebuild every folder kept in ``results/`` from the problem files in ``problems/``.
 
-    python scripts/regenerate_results.py                      # everything: 27 min on 2 shared cores
+    python scripts/regenerate_results.py                      # everything: about 40 min on 2 cores (design study 26)
     python scripts/regenerate_results.py --only dp_benchmark compare_dp_rules_conventional
     python scripts/regenerate_results.py --list               # the items and their commands
 
@@ -61,6 +61,7 @@ ITEMS: tuple[Item, ...] = (
     _solve("nlp_benchmark"),
     _solve("nlp_benchmark_thermal"),
     _solve("nlp_benchmark_part"),
+    _solve("sequential_stage1"),
     _compare("compare_dp_rules_conventional", "conventional", "baseline_rules", "dp_benchmark"),
     _compare("compare_dp_nlp_part", "dp_benchmark_part", "nlp_benchmark_part"),
     _compare("compare_dp_nlp", "dp_benchmark", "nlp_benchmark"),

@@ -38,6 +38,19 @@ def test_acceleration_nlp_not_slower_than_full_throttle_and_within_3_percent(eng
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("scale", [0.975, 1.01])
+def test_acceleration_nlp_holds_where_the_monotone_barrier_alone_failed(fmtv_vehicle, scale):
+    """At s = 0.975 IPOPT's monotone barrier update stopped at its iteration limit, at s = 1.01 in a local minimum
+    5.6 % above the forward run (the design study's scan, benchmarks/acceleration_scales.py); with the adaptive
+    retry both end within SIMULATION_SLACK of the forward run."""
+    tr = build_truck(copy.deepcopy(fmtv_vehicle), dict(fmtv_vehicle["design"], engine_scale=scale))
+    sim = P.full_throttle_simulation(tr, V45, 0.0, "adiabatic", 0.6, False)
+    nlp = P.acceleration_nlp(tr, V45, 0.0, "adiabatic", 0.6, False, sim)
+    assert nlp["time_s"] <= sim["time_s"] * (1 + P.SIMULATION_SLACK)
+    assert nlp["time_s"] >= sim["time_s"] * 0.97
+
+
+@pytest.mark.slow
 def test_smaller_engine_is_slower(engine_only):
     assert engine_only[0.94][1]["time_s"] > engine_only[1.0][1]["time_s"]
     assert engine_only[0.94][0]["time_s"] > engine_only[1.0][0]["time_s"]

@@ -49,6 +49,26 @@ def test_performance_table_passes_through_its_scales_and_keeps_monotone_data_mon
     assert table(1.5)["time_s"] == pytest.approx(t[-1])
 
 
+def _fails(status: str):
+    from hhv_nlp.ocp.ipopt import SolverFailure
+
+    raise SolverFailure("acceleration NLP", status, 12)
+
+
+def test_a_solver_failure_in_a_worker_reaches_the_parent_with_its_status():
+    """The process pool pickles a worker's exception: a SolverFailure arrives whole (status, iterations, message),
+    so the study stops with IPOPT's status instead of a broken pool."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from hhv_nlp.ocp.ipopt import SolverFailure
+    from hhv_nlp.sequential.multistart import run_all
+
+    with ProcessPoolExecutor(max_workers=1) as pool, pytest.raises(SolverFailure) as err:
+        run_all(_fails, [("Maximum_Iterations_Exceeded",)], pool, lambda *a: None)
+    assert err.value.status == "Maximum_Iterations_Exceeded" and err.value.iterations == 12
+    assert "after 12 iterations" in str(err.value)
+
+
 def test_best_feasible_takes_the_highest_feasible_objectives():
     e = [{"feasible": f, "charge_neutral_mpg": m} for f, m in
          [(True, 7.0), (False, 9.0), (True, 7.4), (True, float("nan")), (True, 7.2)]]

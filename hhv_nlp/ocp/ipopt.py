@@ -63,9 +63,14 @@ class SolverFailure(RuntimeError):
     def __init__(self, what: str, status: str, iterations: int | None = None, solver: str = "IPOPT"):
         self.status = status
         self.iterations = iterations
+        self._args = (what, status, iterations, solver)
         meaning = STATUS_MEANING.get(status, f"see the {solver} documentation")
         it = f" after {iterations} iterations" if iterations is not None else ""
         super().__init__(f"{what}: {solver} status {status}{it}: {meaning}")
+
+    def __reduce__(self):
+        # rebuilt from its arguments, so that a failure in a worker process reaches the parent intact
+        return (type(self), self._args)
 
 
 def ipopt_options(quiet: bool, max_iter: int = 3000, tol: float = 1e-8, extra: dict | None = None) -> dict:

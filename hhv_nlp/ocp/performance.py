@@ -41,6 +41,9 @@ from hhv_nlp.ocp.transcription import collocation_defects
 
 # ---------------------------------------------------------------------------------------------- shared physics
 PM_MIN_STROKE = 0.3  # a PM that drives works between 30 % and full stroke; below that it is declutched
+# an acceleration NLP more than this above the forward run of its final gear stopped in a local minimum
+SIMULATION_SLACK = 1e-3
+RETRY = {"mu_strategy": "adaptive"}  # IPOPT's setting for the second try of an acceleration NLP
 
 
 def pm_force(truck: Truck, x, v, ratio: float, dp):
@@ -236,15 +239,31 @@ def acceleration_nlp(truck: Truck, v_target: float, soc0: float, fidelity: str, 
                      max_time_s: float | None = None, quiet: bool = True, max_iter: int = 3000,
                      pm_min_stroke: float = PM_MIN_STROKE) -> dict:
     """Minimum-time acceleration: the phase NLP for the forward run's final gear and the one below (whether
-    to shift into the last gear at all is a discrete choice); the faster is returned."""
+    to shift into the last gear at all is a discrete choice); the faster is returned.
+
+    Each variant is solved with IPOPT's monotone barrier update and, where that fails for another reason than
+    infeasibility or ends more than SIMULATION_SLACK above the forward run of its final gear (a trajectory the NLP
+    can follow, so a local minimum), once more with the adaptive update (RETRY): over engine scales 0.9-1.1 in
+    steps of 0.005 the monotone update alone stopped at its iteration limit at s = 0.975 and in a local minimum
+    5.6 % above the forward run at s = 1.01 (``benchmarks/acceleration_scales.py``)."""
     best, failure = None, None
     finals = [sim["final_gear"]] + ([sim["final_gear"] - 1] if sim["final_gear"] > 1 else [])
     for g in finals:
-        try:
-            r = _acceleration_phase_nlp(truck, v_target, soc0, fidelity, shift_time_s, use_pm, sim, g, intervals,
-                                        method, max_time_s, quiet, max_iter, pm_min_stroke)
-        except SolverFailure as exc:
-            failure = exc
+        r = None
+        for extra in (None, RETRY):
+            try:
+                got = _acceleration_phase_nlp(truck, v_target, soc0, fidelity, shift_time_s, use_pm, sim, g,
+                                              intervals, method, max_time_s, quiet, max_iter, pm_min_stroke, extra)
+            except SolverFailure as exc:
+                failure = exc
+                if exc.status == "Infeasible_Problem_Detected":
+                    break
+                continue
+            if r is None or got["time_s"] < r["time_s"]:
+                r = got
+            if g != sim["final_gear"] or r["time_s"] <= sim["time_s"] * (1.0 + SIMULATION_SLACK):
+                break
+        if r is None:
             continue
         r["final_gear"] = g
         if best is None or r["time_s"] < best["time_s"]:
@@ -256,7 +275,8 @@ def acceleration_nlp(truck: Truck, v_target: float, soc0: float, fidelity: str, 
 
 def _acceleration_phase_nlp(truck: Truck, v_target: float, soc0: float, fidelity: str, shift_time_s: float,
                             use_pm: bool, sim: dict, final_gear: int, intervals: int, method: str,
-                            max_time_s: float | None, quiet: bool, max_iter: int, pm_min_stroke: float) -> dict:
+                            max_time_s: float | None, quiet: bool, max_iter: int, pm_min_stroke: float,
+                            extra: dict | None = None) -> dict:
     """One phase structure (gears 1 .. ``final_gear``). While the PM drives its stroke is bounded to
     [pm_min_stroke, 1]: letting it reach 0 at an active empty-accumulator bound made IPOPT crawl (400
     iterations without convergence); PM-off phases (after the accumulator empties) have no PM at all."""
@@ -396,7 +416,8 @@ def _acceleration_phase_nlp(truck: Truck, v_target: float, soc0: float, fidelity
     if max_time_s is not None:
         opti.subject_to(obj_t <= max_time_s)
     opti.minimize(obj_t)
-    sol, stats = solve_opti(opti, "acceleration NLP", quiet, max_iter)
+    sol, stats = solve_opti(opti, "acceleration NLP" + (" (adaptive barrier update)" if extra else ""), quiet,
+                            max_iter, extra=extra)
     # extract the solution as a trace (time, speed, gear, ...)
     out_t, out_v, out_g, out_soc, out_w = [], [], [], [], []
     shift_speeds = []
