@@ -2,8 +2,8 @@
 
 The same optimal-control problem as the collocation method, :mod:`hhv_nlp.ocp.collocation` (same data and
 hydraulics of an interval, :class:`~hhv_nlp.ocp.pm_problem.PowerManagementProblem`; same states, transcription,
-terminal condition), solved another way, in under a minute on the duty cycle instead of the collocation method's
-hours; the default method (its settings internal, the same on every cycle):
+terminal condition), solved another way, in about a minute and a half on the duty cycle instead of the collocation
+method's hours; the default method (its settings internal, the same on every cycle):
 
 1. relaxed: per interval the engine side depends on the PM's propshaft torque T_pm alone (the cycle fixes speed
    and demand), so its cheapest fuel over the gears and the friction brake, F_k(T_pm), is tabulated once on
