@@ -62,13 +62,19 @@ def test_nlp_and_dp_agree_on_a_short_cycle(solved):
 
 
 @pytest.mark.slow
-def test_collocation_poses_neutral_while_moving(hybrid_truck, launch_cycle):
+@pytest.mark.parametrize("fuel_cut", [False, True])
+def test_collocation_poses_neutral_while_moving(fmtv_vehicle, launch_cycle, fuel_cut):
     """With neutral while moving (the vehicle file's default) the collocation method launches on the PM alone in
     neutral, the engine idling, as the DP does; against the 801-point DP on the same model it keeps the tolerance
-    of the test above (measured +0.76 %, without neutral +0.79 %)."""
-    from hhv_nlp.models.engine_path import neutral_point
+    of the test above (measured +0.76 %, without neutral +0.79 %), with fuel cut on overrun as well (+0.55 %)."""
+    import copy
 
-    c, truck = launch_cycle, hybrid_truck
+    from hhv_nlp.models.engine_path import neutral_point
+    from hhv_nlp.models.powertrain import build_truck
+
+    v = copy.deepcopy(fmtv_vehicle)
+    v["engine"]["fuel_cut_overrun"] = fuel_cut
+    c, truck = launch_cycle, build_truck(v, v["design"])
     assert truck.neutral_while_moving
     nlp = solve_benchmark(truck, c, "adiabatic", 0.3, 0.3, BenchmarkOptions())
     dp = solve_dp(truck, c, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801))
