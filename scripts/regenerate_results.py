@@ -1,6 +1,6 @@
 """Rebuild every folder kept in ``results/`` from the problem files in ``problems/``.
 
-    python scripts/regenerate_results.py                      # everything: about 40 min on 2 cores (design study 26)
+    python scripts/regenerate_results.py                      # everything: about 40 min on 2 cores (design study 27)
     python scripts/regenerate_results.py --only dp_benchmark compare_dp_rules_conventional
     python scripts/regenerate_results.py --list               # the items and their commands
 

@@ -49,6 +49,23 @@ def test_performance_table_passes_through_its_scales_and_keeps_monotone_data_mon
     assert table(1.5)["time_s"] == pytest.approx(t[-1])
 
 
+def test_margins_back_off_by_the_tables_measured_error(fmtv_vehicle):
+    """With a table, the margins the study optimises are the limits' less its measured interpolation error (so a
+    design on the interpolated limit meets the NLPs' one); without back-off (the re-check), the plain margins."""
+    from hhv_nlp.cycles import load_cycle
+
+    ev = DesignEvaluator(fmtv_vehicle, load_cycle("fmtv").window(0.0, 50.0), "adiabatic", 0.5, "baseline_rules",
+                         Table2())
+    perf = {"time_s": 23.9, "grade_speeds_mph": [58.0, 50.0]}
+    plain = ev.performance_margins(perf)
+    assert plain == pytest.approx({"acceleration": 0.1, "grade_2": 3.0, "grade_3": 5.0})
+    assert ev.performance_margins(perf, backoff=True) == plain  # no table: nothing to back off
+    ev.table = PerformanceTable((0.9, 1.1), (25.0, 20.0), ((58.0, 54.0), (59.0, 58.0)),
+                                {"time_s": 0.02, "grade_speeds_mph": 0.5})
+    assert ev.performance_margins(perf, backoff=True) == pytest.approx(
+        {"acceleration": 0.08, "grade_2": 2.5, "grade_3": 4.5})
+
+
 def _fails(status: str):
     from hhv_nlp.ocp.ipopt import SolverFailure
 

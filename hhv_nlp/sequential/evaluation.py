@@ -15,8 +15,9 @@ The truck's mass does not depend on the design, so with the accumulator empty an
 constraints see the engine scale s only: they are computed by the NLPs once per distinct s
 (:meth:`DesignEvaluator.exact_performance`, cached), or, for a study over a range of s, on TABLE_SCALES scales
 across it and interpolated (:class:`PerformanceTable`, shape-preserving cubic, its error at the midpoints measured
-by the NLPs and reported; the study's optimum is checked by the NLPs). The peak pressure is held to p_max by the
-rules themselves (they reduce the stroke where the pressure would pass it), so it is reported, not constrained.
+by the NLPs and reported, the margins backed off by it; the study's optimum is checked by the NLPs). The peak
+pressure is held to p_max by the rules themselves (they reduce the stroke where the pressure would pass it), so it
+is reported, not constrained.
 """
 
 from __future__ import annotations
@@ -170,12 +171,15 @@ class DesignEvaluator:
             self._performance[key] = {"time_s": float(acc["time_s"]), "grade_speeds_mph": grades}
         return self._performance[key]
 
-    def performance_margins(self, perf: dict) -> dict:
-        """The Table 2 margins (>= 0 when met) of :meth:`performance`'s figures."""
+    def performance_margins(self, perf: dict, backoff: bool = False) -> dict:
+        """The Table 2 margins (>= 0 when met) of :meth:`performance`'s figures; ``backoff``: each less the
+        :attr:`table`'s measured interpolation error, so that a design the table finds on a limit meets it by the
+        NLPs too (an optimum sits on the active limit, where the table's error would otherwise decide)."""
         o = self.table2
-        margins = {"acceleration": o.limit_s - perf["time_s"]}
+        err = self.table.max_error if backoff and self.table is not None else {}
+        margins = {"acceleration": o.limit_s - perf["time_s"] - err.get("time_s", 0.0)}
         for g, v_min, v in zip(o.grades_percent, o.min_speeds_mph, perf["grade_speeds_mph"], strict=True):
-            margins[f"grade_{g:g}"] = v - v_min
+            margins[f"grade_{g:g}"] = v - v_min - err.get("grade_speeds_mph", 0.0)
         return margins
 
     def __call__(self, design: dict) -> dict:
@@ -188,7 +192,7 @@ class DesignEvaluator:
 
         t0 = time.perf_counter()
         perf = self.performance(design["engine_scale"])
-        margins = self.performance_margins(perf)
+        margins = self.performance_margins(perf, backoff=True)
         d = truck_fields(Design.from_mapping(design))["accumulator"]
         th = acc.AccumulatorThermal(ambient_temperature_k=self.vehicle["accumulator"]["ambient_temperature_k"])
         precharge = float(acc.precharge_pressure(d, th)) / 1e5
