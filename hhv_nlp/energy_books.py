@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from hhv_nlp.cycles import Cycle
-from hhv_nlp.models.driveline import required_input, rounded_required_input, transmit
+from hhv_nlp.models.driveline import transmit, turbine_torque
 from hhv_nlp.models.powertrain import Truck
 
 FUEL_BOOK_KEYS = ("idle_at_standstill", "engine_in_neutral", "coupled_zero_load", "traction")
@@ -70,10 +70,8 @@ def energy_books(truck: Truck, cycle: Cycle, *, gears: np.ndarray, w_e: np.ndarr
     g = np.maximum(gears, 1) - 1
     i_g, eta_g = np.asarray(dl.gear_ratios)[g], np.asarray(dl.gear_efficiencies)[g]
     T_out = np.where(in_gear, np.asarray(T_eng_prop, float), 0.0)
-    # the turbine torque as the model has it: a locked gear of the fuel-cut engine rounds its direction switch
-    locked = in_gear & ~np.isin(gears, dl.converter_gears)
-    inverse = rounded_required_input if truck.engine.fuel_cut_overrun else required_input
-    T_t = np.where(locked, inverse(T_out, i_g, eta_g), np.where(in_gear, required_input(T_out, i_g, eta_g), 0.0))
+    T_t = np.where(in_gear, turbine_torque(T_out, i_g, eta_g, np.isin(gears, dl.converter_gears),
+                                           truck.engine.fuel_cut_overrun), 0.0)
     P_turbine = T_t * w_prop * i_g
     converter = np.isin(gears, dl.converter_gears) & in_gear
     P_pump = engine - P_acc  # what the engine gives the driveline (the converter pump, or the locked gear)

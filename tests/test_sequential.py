@@ -78,7 +78,7 @@ def test_a_solver_failure_in_a_worker_reaches_the_parent_with_its_status():
     from concurrent.futures import ProcessPoolExecutor
 
     from hhv_nlp.ocp.ipopt import SolverFailure
-    from hhv_nlp.sequential.multistart import run_all
+    from hhv_nlp.sequential.parallel import run_all
 
     with ProcessPoolExecutor(max_workers=1) as pool, pytest.raises(SolverFailure) as err:
         run_all(_fails, [("Maximum_Iterations_Exceeded",)], pool, lambda *a: None)

@@ -55,6 +55,19 @@ def rounded_transmit(T_in, ratio, eta, eps_nm: float = DIRECTION_EPS_NM):
     return P - eps_nm * eps_nm / (4.0 * P)
 
 
+def turbine_torque(T_out, ratio, eta, converter, absorbs: bool):
+    """Transmission-input (turbine) torque [N m] for output torque ``T_out`` in a gear of ``ratio`` and ``eta``: in
+    a ``converter`` gear max(T_out, 0) / (ratio eta) (an open converter passes no drag); in a locked one
+    :func:`rounded_required_input` where the engine ``absorbs`` torque (fuel cut), else T_out / (ratio eta) (T_out
+    is then >= 0, and the expression stays smooth). ``converter``: a bool (one gear, symbolic or numeric) or a
+    bool array (numeric, per element)."""
+    forward = T_out / (ratio * eta)
+    locked = rounded_required_input(T_out, ratio, eta) if absorbs else forward
+    if isinstance(converter, bool):
+        return mo.fmax(T_out, 0.0) / (ratio * eta) if converter else locked
+    return np.where(converter, np.maximum(T_out, 0.0) / (ratio * eta), locked)
+
+
 @dataclass(frozen=True)
 class Driveline:
     """Gear data of the truck (vehicle file, paper appendix) and the launch/lock-up logic.
@@ -143,12 +156,7 @@ class Driveline:
         """
         i_g = self.gear_ratios[gear - 1]
         w_t = w_prop * i_g
-        if gear in self.converter_gears:
-            T_t = mo.fmax(T_out, 0.0) / (i_g * self.gear_efficiencies[gear - 1])
-        elif absorbs:
-            T_t = rounded_required_input(T_out, i_g, self.gear_efficiencies[gear - 1])
-        else:
-            T_t = T_out / (i_g * self.gear_efficiencies[gear - 1])
+        T_t = turbine_torque(T_out, i_g, self.gear_efficiencies[gear - 1], gear in self.converter_gears, absorbs)
         if gear in self.converter_gears:
             tc = self.converter
             # floors rounded over CONVERTER_FLOOR_EPS (C-infinity for the NLPs; at most eps/2 above the kinked max)

@@ -29,6 +29,7 @@ import numpy as np
 
 from hhv_nlp.cycles import MPH, Cycle
 from hhv_nlp.models.design import DESIGN_BOUNDS, DESIGN_NAMES
+from hhv_nlp.sequential.parallel import run_all
 
 
 @dataclass(frozen=True)
@@ -93,21 +94,18 @@ class PerformanceTable:
         return {"time_s": t, "grade_speeds_mph": [float(x) for x in np.atleast_1d(v)]}
 
 
-def _exact(evaluate: DesignEvaluator, s: float) -> dict:
-    return evaluate.exact_performance(s)
-
-
-def performance_table(evaluate: DesignEvaluator, lo: float, hi: float, run_all, executor, n: int = TABLE_SCALES,
+def performance_table(evaluate: DesignEvaluator, lo: float, hi: float, executor, n: int = TABLE_SCALES,
                       quiet: bool = True) -> PerformanceTable:
     """:class:`PerformanceTable` of ``evaluate``'s truck on ``n`` scales over [lo, hi], and its error at the n - 1
-    midpoints, each point an NLP task of ``run_all`` on ``executor``."""
+    midpoints, each point an NLP task on ``executor`` (:func:`~hhv_nlp.sequential.parallel.run_all`)."""
+
     grid = np.linspace(lo, hi, n)
     mids = 0.5 * (grid[1:] + grid[:-1])
 
     def progress(k, total, _):
         if not quiet:
             print(f"  Table 2 at engine scale {k}/{total} (acceleration and gradeability NLPs)", flush=True)
-    got = run_all(_exact, [(evaluate, float(s)) for s in np.r_[grid, mids]], executor, progress)
+    got = run_all(evaluate.exact_performance, [(float(s),) for s in np.r_[grid, mids]], executor, progress)
     table = PerformanceTable(tuple(grid), tuple(g["time_s"] for g in got[:n]),
                              tuple(tuple(g["grade_speeds_mph"]) for g in got[:n]))
     err = {"time_s": 0.0, "grade_speeds_mph": 0.0}

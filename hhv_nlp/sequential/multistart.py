@@ -5,19 +5,20 @@ maximising the rules' charge-neutral fuel economy subject to the constraint marg
 :mod:`hhv_nlp.sequential.evaluation`, with forward-difference gradients of step FD_STEP in those coordinates: the
 rules' fuel is piecewise smooth in the design (a threshold crossed moves it by a step), so a step of 1 % of each
 range averages over such steps where the default 1.5e-8 would see only them; a compass search from the SQP's end
-(:func:`compass_polish`) steps back over a step the line search passed. Evaluations run through a
-``concurrent.futures`` executor, a process pool by default, one task per hypercube point or SQP start.
+(:func:`compass_polish`) steps back over a step the line search passed. Evaluations run through
+:func:`hhv_nlp.sequential.parallel.run_all`, one task per hypercube point or SQP start.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor
 
 import numpy as np
 
 from hhv_nlp.sequential.evaluation import DesignEvaluator, DesignSpace
+from hhv_nlp.sequential.parallel import run_all
 
 FD_STEP = 0.01  # forward-difference step of the SQP's gradients, in unit-cube coordinates
 POLISH_STEP, POLISH_MIN_STEP = 0.05, 0.005  # the compass search after the SQP: first and last step (unit cube)
@@ -69,11 +70,11 @@ def sqp_run(evaluate: DesignEvaluator, space: DesignSpace, start: dict, max_iter
                    bounds=[(0.0, 1.0)] * int(free.sum()), constraints=[{"type": "ineq", "fun": margins}],
                    callback=lambda v: iterates.append(objective_mpg(memo(full(v)))),
                    options={"maxiter": max_iter, "ftol": 1e-5, "eps": FD_STEP})
-    v, n_sqp = compass_polish(lambda v: memo(full(v)), np.clip(res.x, 0.0, 1.0))
+    v, moves = compass_polish(lambda v: memo(full(v)), np.clip(res.x, 0.0, 1.0))
     best = memo(full(v))
     return {"start": dict(start), "start_mpg": objective_mpg(memo(u0)), "optimum": best["design"],
             "evaluation": best, "fuel_economy_mpg": objective_mpg(best), "feasible": best["feasible"],
-            "iterations": int(res.nit), "evaluations": len(memo.cache), "polish_moves": n_sqp,
+            "iterations": int(res.nit), "evaluations": len(memo.cache), "polish_moves": moves,
             "sqp_mpg": objective_mpg(memo(full(res.x))), "success": bool(res.success), "message": str(res.message),
             "history_mpg": [objective_mpg(memo(u0))] + iterates + [objective_mpg(best)],
             "seconds": time.perf_counter() - t0}
@@ -104,31 +105,6 @@ def compass_polish(evaluate: Callable[[np.ndarray], dict], v: np.ndarray, step: 
     return v, kept
 
 
-def _evaluate_one(evaluate: DesignEvaluator, design: dict) -> dict:
-    return evaluate(design)
-
-
-def run_all(fn: Callable, jobs: list, executor: Executor | None, progress: Callable[[int, int, object], None]):
-    """``fn(*job)`` for every job, on ``executor`` (None: in this process, in order), results in the jobs' order;
-    ``progress(done, total, result)`` after each."""
-    out = [None] * len(jobs)
-    if executor is None:
-        for i, job in enumerate(jobs):
-            out[i] = fn(*job)
-            progress(i + 1, len(jobs), out[i])
-        return out
-    futures = {executor.submit(fn, *job): i for i, job in enumerate(jobs)}
-    for n, f in enumerate(as_completed(futures), 1):
-        out[futures[f]] = f.result()
-        progress(n, len(jobs), out[futures[f]])
-    return out
-
-
-def default_executor(workers: int) -> Executor | None:
-    """A process pool of ``workers`` processes (None for 1: in this process)."""
-    return ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
-
-
 def evaluate_points(evaluate: DesignEvaluator, designs: list[dict], executor: Executor | None,
                     quiet: bool = True) -> list[dict]:
     """Every design evaluated (one task each), a progress line per finished one unless ``quiet``."""
@@ -136,7 +112,7 @@ def evaluate_points(evaluate: DesignEvaluator, designs: list[dict], executor: Ex
         if not quiet:
             print(f"  design {n}/{total}: {objective_mpg(e):.3f} mpg, "
                   f"{'feasible' if e['feasible'] else 'infeasible'} ({e['seconds']:.1f} s)", flush=True)
-    return run_all(_evaluate_one, [(evaluate, d) for d in designs], executor, progress)
+    return run_all(evaluate, [(d,) for d in designs], executor, progress)
 
 
 def best_feasible(evaluations: list[dict], n: int) -> list[int]:

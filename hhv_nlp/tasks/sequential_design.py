@@ -58,14 +58,8 @@ def run(problem, quiet: bool = True):
     from hhv_nlp.results import Results
     from hhv_nlp.sequential.evaluation import DesignEvaluator, DesignSpace, Table2, performance_table
     from hhv_nlp.sequential.hypercube import maximin_hypercube
-    from hhv_nlp.sequential.multistart import (
-        best_feasible,
-        default_executor,
-        evaluate_points,
-        multistart,
-        objective_mpg,
-        run_all,
-    )
+    from hhv_nlp.sequential.multistart import best_feasible, evaluate_points, multistart, objective_mpg
+    from hhv_nlp.sequential.parallel import default_executor
 
     o = problem.solver
     space = DesignSpace(tuple(o["design_space"][n][0] for n in DESIGN_NAMES),
@@ -84,7 +78,7 @@ def run(problem, quiet: bool = True):
     s_lo, s_hi = o["design_space"]["engine_scale"]
     try:
         if s_hi > s_lo:  # the Table 2 quantities tabulated over the scales (sequential/evaluation.py)
-            evaluate.table = performance_table(evaluate, s_lo, s_hi, run_all, executor, quiet=quiet)
+            evaluate.table = performance_table(evaluate, s_lo, s_hi, executor, quiet=quiet)
         points = evaluate_points(evaluate, designs, executor, quiet)
         t_cube = time.perf_counter() - t0
         starts = best_feasible(points, o["starts"])
