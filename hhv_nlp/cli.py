@@ -1,4 +1,4 @@
-"""Command line: ``hhv-nlp solve | validate | cycle``. Thin: parse, validate, call, write.
+"""Command line: ``hhv-nlp solve | validate | cycle | compare | extract-rules``. Thin: parse, validate, call, write.
 
 Exit codes: 0 success, 1 solver failure (reported with the solver's status), 2 bad input (one line on stderr,
 nothing written, earlier results untouched), 130 / 143 interrupted by SIGINT (Ctrl-C) / SIGTERM (nothing
@@ -25,9 +25,12 @@ def _meta(problem) -> dict:
     import casadi
     import numpy
 
+    rules = {} if problem.rules_path is None else {"rules_file": _relative(problem.rules_path),
+                                                   "rules_sha256": problem.rules_hash}
     return {
         "problem_file": _relative(problem.source),
         "problem_sha256": problem.file_hash,
+        **rules,
         "vehicle": problem.vehicle_spec,
         "powertrain": problem.powertrain,
         "versions": {"hhv_nlp": __version__, "casadi": casadi.__version__, "numpy": numpy.__version__,
@@ -107,6 +110,8 @@ def _read_by(problem) -> tuple[Path, ...]:
         files.append(Path(problem.vehicle_name))
     if problem.cycle_path is not None:
         files.append(problem.cycle_path)
+    if problem.rules_path is not None:
+        files.append(problem.rules_path)
     return tuple(files)
 
 
@@ -193,6 +198,25 @@ def cmd_compare(args) -> int:
     return EXIT_OK
 
 
+def cmd_extract_rules(args) -> int:
+    from hhv_nlp.rules_from_result import extract_to_file
+
+    out = Path(args.out)
+    r = extract_to_file(Path(args.result), out, Path(args.problem) if args.problem else None,
+                        calibrate=not args.no_calibrate, quiet=args.quiet)
+    sm, sp, fit = r["shift_map"], r["power_split"], r["fit"]
+    charges = sp["soc_low"] > 0 or (sp["soc_high"] > 0 and sp["speed_limit_mps"] > 0)
+    charging = (f"engine charging below SOC {sp['soc_low']:g}, below {sp['soc_high']:g} under "
+                f"{sp['speed_limit_mps'] / 0.44704:.0f} mph" if charges else "no engine charging")
+    print(f"rules fitted to {args.result}: {len(sm['upshift_speed_mps'])} upshift lines over "
+          f"{len(sm['demand_fraction'])} demand knots (gears of the optimum reproduced in "
+          f"{100 * fit['gear_agreement_with_hysteresis']:.1f} % of its traction intervals in gear); {charging} "
+          f"({fit['mode_intervals']['charging']} charging intervals in the optimum); motor from "
+          f"{sp['motor_min_accel_mps2']:.2f} m/s^2 (fitted {fit['motor_min_accel_fitted_mps2']:.2f})")
+    print(f"rules written to {out} (figures beside it)")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hhv-nlp", description="Design and power-management optimisation of "
                                 "hydraulic hybrid trucks (CasADi/IPOPT).")
@@ -214,6 +238,14 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("folders", nargs="+")
     k.add_argument("--out", help="folder for comparison.csv and the overlay figures")
     k.set_defaults(func=cmd_compare)
+    e = sub.add_parser("extract-rules", help="fit improved rules (shift map, power split) to a DP or benchmark result")
+    e.add_argument("result", help="results folder of a hybrid DP or benchmark run")
+    e.add_argument("--out", required=True, help="rules file to write (.yaml); figures go beside it")
+    e.add_argument("--problem", help="the run's problem file (default: the one its summary names)")
+    e.add_argument("--no-calibrate", action="store_true",
+                   help="keep the fitted motor threshold (default: the best of a grid by simulating the rules)")
+    e.add_argument("--quiet", action="store_true", help="no progress output")
+    e.set_defaults(func=cmd_extract_rules)
     return p
 
 

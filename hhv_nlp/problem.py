@@ -98,7 +98,7 @@ VEHICLE_SPEC: dict[str, Any] = {
 }
 
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}")
-CONTROLLERS = ("stock", "baseline_rules")
+CONTROLLERS = ("stock", "baseline_rules", "improved_rules")
 
 PROBLEM_SPEC: dict[str, Any] = {
     "name": Field("str"),
@@ -115,6 +115,7 @@ PROBLEM_SPEC: dict[str, Any] = {
         "reservoir": Field("str", None, choices=("constant", "gas")),
     },
     "controller": Field("str", None, choices=CONTROLLERS),
+    "rules": Field("path", None),  # the improved rules' file (hhv-nlp extract-rules), with controller: improved_rules
     "soc": {
         "initial": Field("number", 0.0, lo=0.0, hi=1.0),
         "final": Field("number", None, lo=0.0, hi=1.0),
@@ -148,6 +149,9 @@ class Problem:
     raw: dict = field(default_factory=dict)
     vehicle_spec: str = "fmtv"  # as the problem file names it: a built-in name or a path relative to the file
     cycle_path: Path | None = None  # the cycle's CSV file when it is not a built-in cycle
+    rules: Any = None  # ImprovedRules of controller: improved_rules
+    rules_path: Path | None = None
+    rules_hash: str = ""
 
 
 def load_vehicle(spec: str, base_dir: Path | None = None, overrides: dict | None = None,
@@ -281,7 +285,8 @@ def load_problem(path: str | Path) -> Problem:
                            f"(controller: stock), got {controller!r}")
     if p["powertrain"] == "hybrid" and p["task"] == "simulate" and controller == "stock":
         raise ProblemError(f"{src}: key 'controller': a hybrid simulation needs a power-management controller "
-                           "(baseline_rules)")
+                           "(baseline_rules or improved_rules)")
+    rules, rules_path, rules_hash = _load_rules(p, controller, vehicle, base, src)
     solver = TASKS[p["task"]].options(p, design, src, base, cycle)
     return Problem(name=p["name"], task=p["task"], source=path, vehicle_name=vpath, vehicle=vehicle,
                    powertrain=p["powertrain"], design=design, cycle_spec=p["cycle"], cycle=cycle,
@@ -289,7 +294,26 @@ def load_problem(path: str | Path) -> Problem:
                    soc_initial=p["soc"]["initial"], soc_final=p["soc"]["final"],
                    output=out, description=p["description"], file_hash=hashlib.sha256(text.encode()).hexdigest(),
                    raw=data, vehicle_spec=p["vehicle"],
-                   cycle_path=None if p["cycle"] in BUILTIN_CYCLES else (base / p["cycle"]).resolve())
+                   cycle_path=None if p["cycle"] in BUILTIN_CYCLES else (base / p["cycle"]).resolve(),
+                   rules=rules, rules_path=rules_path, rules_hash=rules_hash)
+
+
+def _load_rules(p: dict, controller: str, vehicle: dict, base: Path, src: str):
+    """(rules, their file, its sha256) of ``controller: improved_rules``; (None, None, "") otherwise."""
+    if controller != "improved_rules":
+        if p["rules"] is not None:
+            raise ProblemError(f"{src}: key 'rules': a rules file goes with controller: improved_rules "
+                               f"(the controller is {controller})")
+        return None, None, ""
+    if p["rules"] is None:
+        raise ProblemError(f"{src}: key 'rules': controller: improved_rules needs its rules file (write one with "
+                           "hhv-nlp extract-rules RESULT_DIR --out FILE)")
+    from hhv_nlp.control.improved_rules import read_rules
+
+    path = Path(p["rules"])
+    path = (path if path.is_absolute() else base / path).resolve()
+    rules = read_rules(path, len(vehicle["transmission"]["gear_ratios"]), f"{src}: key 'rules'")
+    return rules, path, hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _check_pressure_limit(vehicle: dict, design: dict, src: str) -> None:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hhv_nlp.control.shift import select_gears
+from hhv_nlp.control.shift import map_gears_feasible, select_gears
 from hhv_nlp.cycle_summary import base_summary, design_dict, shift_count, timeseries_frame
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.energy_books import books
@@ -37,16 +37,21 @@ class EnginePart:
     share: np.ndarray  # propshaft torque the engine path delivers [N m] (the brakes take the rest)
 
 
-def engine_part(truck: Truck, cycle: Cycle, T_prop_engine: np.ndarray, neutral: bool = False) -> EnginePart:
-    """Gears by the stock schedule and the engine operating point for the propshaft torque the engine must
-    deliver (below the engine path's lowest share the brakes take the rest); ``neutral``: the hybrid's rules may
-    put the transmission in neutral (``truck.neutral_while_moving``)."""
+def engine_part(truck: Truck, cycle: Cycle, T_prop_engine: np.ndarray, neutral: bool = False,
+                map_gears: np.ndarray | None = None) -> EnginePart:
+    """Gears by the stock schedule (or ``map_gears``, a shift map's, where they can deliver) and the engine
+    operating point for the propshaft torque the engine must deliver (below the engine path's lowest share the
+    brakes take the rest); ``neutral``: the hybrid's rules may put the transmission in neutral
+    (``truck.neutral_while_moving``)."""
     N = cycle.n_intervals
     w_e, T_e, T_max, w_in, shares = engine_points_and_shares(truck, cycle.v_mean, cycle.accel, T_prop_engine)
     feasible = gear_feasibility(truck, w_e, T_e, T_max, w_in)
     moving = cycle.v_mean > 1e-3
     pedal = np.where(T_max > 0, np.maximum(T_e, 0.0) / np.maximum(T_max, 1e-6), 2.0)
-    gears = select_gears(truck, moving, w_in, pedal, feasible)
+    if map_gears is None:
+        gears = select_gears(truck, moving, w_in, pedal, feasible)
+    else:
+        gears = map_gears_feasible(map_gears, feasible)
     idx = gears - 1, np.arange(N)
     we, Te, Tm = w_e[idx], T_e[idx], T_max[idx]
     miss = (Te > Tm + 1e-9) & moving
@@ -106,7 +111,7 @@ def simulate_conventional(truck: Truck, cycle: Cycle, problem_name: str = "", qu
 
 def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_initial: float = 0.0,
                     controller: str = "baseline_rules", problem_name: str = "", quiet: bool = True,
-                    T_initial_k: float | None = None) -> Results:
+                    T_initial_k: float | None = None, rules=None) -> Results:
     """Hybrid truck with a rule-based controller over the cycle (backward-facing, accumulator forward in time).
 
     Pass 1 (loop over time): the rules ask for a PM torque, the displacement that gives it at the interval's mean
@@ -115,7 +120,13 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
     regula falsi / bisection where SOC would leave [0, 1] or the pressure would pass
     its limit. The PM torque delivered is taken at the interval's mean pressure difference (torque is linear in
     it). Pass 2 (vectorised): the engine meets what is left, with the stock shift schedule.
+
+    ``controller``: ``baseline_rules`` (paper §6), or ``improved_rules`` with ``rules`` an
+    :class:`~hhv_nlp.control.improved_rules.ImprovedRules` (paper §8): its shift map chooses the gears before
+    pass 1 (they depend on the driver's demand alone), and its charging rule may turn a positive demand into a
+    pumping request.
     """
+    from hhv_nlp.control.improved_rules import charge_share, demand_fraction, improved_request
     from hhv_nlp.control.rules import PMLimits, baseline_rules
     from hhv_nlp.hybrid_step import (
         delta_p,
@@ -128,8 +139,10 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
     from hhv_nlp.models import accumulator as acc
     from hhv_nlp.models import pump_motor as pm
 
-    if controller != "baseline_rules":
+    if controller not in ("baseline_rules", "improved_rules"):
         raise ValueError(f"unknown controller {controller!r}")
+    if (controller == "improved_rules") != (rules is not None):
+        raise ValueError("the improved rules need their rules (and only they)")
     t0 = time.perf_counter()
     N = cycle.n_intervals
     ad = truck.accumulator
@@ -142,6 +155,10 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
                                      "reservoir_pressure_pa", "gas_temperature_k", "gas_specific_volume_m3_kg",
                                      "soc", "pm_prop_torque", "hyd_energy_in", "fluid_out")}
     moving = c.moving
+    map_gears = T_charge = None
+    if rules is not None:
+        map_gears = rules.shift_map.gears(cycle.v_mean, demand_fraction(truck, T_req, c.w_prop), moving)
+        T_charge = charge_share(truck, cycle, map_gears, rules.split.engine_load_fraction)
     report_every = max(N // 10, 1)
     for k in range(N):
         p_a, p_r, dp = delta_p(truck, s)
@@ -155,7 +172,11 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
         nxt = s
         if moving[k] and ratio[k] > 0:
             lim = PMLimits(*pm_limits(truck, w_pm[k], ratio[k], dp))
-            request = baseline_rules(T_req[k], soc, p_a, truck.max_pressure_pa, lim)
+            if rules is None:
+                request = baseline_rules(T_req[k], soc, p_a, truck.max_pressure_pa, lim)
+            else:
+                request = improved_request(rules.split, T_req[k], soc, p_a, truck.max_pressure_pa, lim,
+                                           cycle.v_mean[k], cycle.accel[k], T_charge[k])
             if request != 0.0:
                 xp, xm = stroke_for_request(truck, fidelity, s, request, ratio[k], w_pm[k], cycle.dt[k])
                 nxt = integrate(truck, fidelity, s, xp, xm, w_pm[k], cycle.dt[k])
@@ -182,7 +203,7 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
         if not quiet and (k + 1) % report_every == 0:
             print(f"  simulate: {k + 1}/{N} intervals, SOC {float(acc.soc_from_specific_volume(ad, s.v)):.3f}")
     T_eng = T_req - cols["pm_prop_torque"]
-    e = engine_part(truck, cycle, T_eng, neutral=True)
+    e = engine_part(truck, cycle, T_eng, neutral=True, map_gears=map_gears)
     brake_power = interval.friction_brake_power(truck, F, cycle.v_mean, cols["pm_prop_torque"], e.share)
     pm_power = cols["pm_torque_nm"] * w_pm
     soc_final = _soc(ad, s.v)
@@ -220,7 +241,7 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
         "pm_pumping_energy_kj": float(np.sum(np.maximum(-pm_power, 0) * dt)) / 1e3,
         "final_gas_temperature_k": s.T,
         **corr,
-        "solver": {"name": "backward simulation, baseline rules", "status": "ok", "iterations": 0,
+        "solver": {"name": f"backward simulation, {controller.replace('_', ' ')}", "status": "ok", "iterations": 0,
                    "build_seconds": 0.0, "solve_seconds": time.perf_counter() - t0},
     })
     return Results(task="simulate", problem_name=problem_name, summary=summary, timeseries=ts)

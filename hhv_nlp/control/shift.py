@@ -49,7 +49,20 @@ def select_gears(truck: Truck, moving: np.ndarray, w_in: np.ndarray, pedal: np.n
             break
         if not feasible[g, k] and feasible[:, k].any():
             # kick-down or overspeed not resolved by single steps: nearest feasible gear
-            cand = np.nonzero(feasible[:, k])[0]
-            g = int(cand[np.argmin(np.abs(cand - g))])
+            g = nearest_feasible(g, feasible[:, k])
         gears[k] = g + 1
     return gears
+
+
+def nearest_feasible(g: int, feasible: np.ndarray) -> int:
+    """The feasible gear index nearest to index ``g`` (the lower of two as near); ``g`` when none is feasible."""
+    cand = np.nonzero(feasible)[0]
+    return int(cand[np.argmin(np.abs(cand - g))]) if len(cand) else g
+
+
+def map_gears_feasible(gears: np.ndarray, feasible: np.ndarray) -> np.ndarray:
+    """Gears 1..G chosen by a shift map, each replaced by the nearest gear that can deliver where it cannot."""
+    out = np.asarray(gears, int).copy()
+    for k in np.flatnonzero(~feasible[out - 1, np.arange(len(out))]):
+        out[k] = nearest_feasible(out[k] - 1, feasible[:, k]) + 1
+    return out

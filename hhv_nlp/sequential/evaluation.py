@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -126,8 +127,9 @@ class DesignEvaluator:
     vehicle : the validated vehicle mapping (``hhv_nlp.problem.load_vehicle``), its pressure limit the stage's p_max.
     cycle : the duty cycle.
     fidelity, soc_initial : the accumulator model and the initial state of charge of the rules' run.
-    controller : the rule-based controller (``baseline_rules``).
+    controller : the rule-based controller (``baseline_rules``, or ``improved_rules`` with ``rules``).
     table2 : the performance constraints.
+    rules : the :class:`~hhv_nlp.control.improved_rules.ImprovedRules` of ``improved_rules``.
     """
 
     vehicle: dict
@@ -137,6 +139,7 @@ class DesignEvaluator:
     controller: str = "baseline_rules"
     table2: Table2 = field(default_factory=Table2)
     table: PerformanceTable | None = None  # Table 2 interpolated over s (None: the NLPs at every distinct s)
+    rules: Any = None
     _performance: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -202,7 +205,8 @@ class DesignEvaluator:
             out.update(fuel_economy_mpg=float("nan"), charge_neutral_mpg=float("nan"), peak_pressure_bar=float("nan"))
         else:
             truck = build_truck(self.vehicle, design)
-            s = simulate_hybrid(truck, self.cycle, self.fidelity, self.soc_initial, self.controller).summary
+            s = simulate_hybrid(truck, self.cycle, self.fidelity, self.soc_initial, self.controller,
+                                rules=self.rules).summary
             margins["trace"] = -float(s["trace_miss_intervals"])
             out.update(fuel_economy_mpg=s["fuel_economy_mpg"], charge_neutral_mpg=s["charge_neutral_fuel_economy_mpg"],
                        peak_pressure_bar=s["max_accumulator_pressure_bar"])

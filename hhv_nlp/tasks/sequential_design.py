@@ -67,7 +67,7 @@ def run(problem, quiet: bool = True):
     table2 = Table2(o["target_speed_mph"], o["limit_s"], o["shift_time_s"], 30, tuple(o["grades_percent"]),
                     tuple(o["min_speeds_mph"]))
     evaluate = DesignEvaluator(problem.vehicle, problem.cycle, problem.accumulator_fidelity, problem.soc_initial,
-                               problem.controller, table2)
+                               problem.controller, table2, rules=problem.rules)
     t0 = time.perf_counter()
     unit, info = maximin_hypercube(o["hypercube_points"], len(DESIGN_NAMES), o["hypercube_candidates"], o["seed"])
     designs = [space.design(u) for u in unit]

@@ -27,7 +27,7 @@ def run(problem, quiet: bool = True):
         _check_trace(res.summary, problem)
         return res, (lambda r, folder: conventional_figures(r, folder, truck.engine, truck.engine_scale))
     res = simulate_hybrid(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial,
-                          problem.controller, problem.name, quiet=quiet)
+                          problem.controller, problem.name, quiet=quiet, rules=problem.rules)
     _check_trace(res.summary, problem)
     return res, (lambda r, folder: hybrid_figures(r, folder, truck.engine, truck.engine_scale))
 
