@@ -6,7 +6,8 @@
 
 Each item is one command, run in its own process from the repository's root: ``hhv-nlp solve
 problems/NAME.yaml --quiet`` for a solved result, ``hhv-nlp compare ... --out results/NAME`` for a comparison
-(docs/results.md lists the same commands). Solves run first, comparisons after the results they compare. One
+(docs/results.md lists the same commands), and ``hhv-nlp extract-rules`` for the improved rules fitted to the DP
+benchmark. Solves run first, an item after the results it reads. One
 line per item reports its wall time; a failed item does not stop the others, but a comparison whose input
 failed in the same run is skipped. The exit code is 1 if any item failed or was skipped.
 
@@ -61,7 +62,11 @@ ITEMS: tuple[Item, ...] = (
     _solve("nlp_benchmark"),
     _solve("nlp_benchmark_thermal"),
     _solve("nlp_benchmark_part"),
+    Item("extracted_rules", ("extract-rules", "results/dp_benchmark", "--out",
+                             "results/extracted_rules/dp_benchmark_rules.yaml", "--quiet"), ("dp_benchmark",)),
+    Item("improved_rules", ("solve", "problems/improved_rules.yaml", "--quiet"), ("extracted_rules",)),
     _solve("sequential_stage1"),
+    Item("sequential_stage2", ("solve", "problems/sequential_stage2.yaml", "--quiet"), ("extracted_rules",)),
     _compare("compare_dp_rules_conventional", "conventional", "baseline_rules", "dp_benchmark"),
     _compare("compare_dp_nlp_part", "dp_benchmark_part", "nlp_benchmark_part"),
     _compare("compare_dp_nlp", "dp_benchmark", "nlp_benchmark"),

@@ -43,6 +43,34 @@ def test_result_matches_its_problem_file(summary: Path) -> None:
     assert digest == data["problem_sha256"], (
         f"{summary.parent.name} was solved from another version of {data['problem_file']}: "
         "solve it again with the command in docs/results.md")
+    if "rules_file" in data:  # the improved rules it drove with, as they stand
+        rules = (ROOT / data["rules_file"]).read_bytes()
+        assert hashlib.sha256(rules).hexdigest() == data["rules_sha256"], (
+            f"{summary.parent.name} drove with another version of {data['rules_file']}: solve it again")
+
+
+STORED_RULES = ROOT / "results" / "extracted_rules" / "dp_benchmark_rules.yaml"
+
+
+def test_stored_rules_were_fitted_to_the_stored_dp() -> None:
+    import yaml
+
+    rules = yaml.safe_load(STORED_RULES.read_text())
+    dp = json.loads((RESULTS / "dp_benchmark" / "summary.json").read_text())
+    assert rules["source"]["problem_sha256"] == dp["problem_sha256"]
+    assert rules["source"]["fuel_kg"] == dp["fuel_kg"]
+
+
+@pytest.mark.slow
+def test_stored_rules_are_what_the_command_gives_now(tmp_path: Path, monkeypatch) -> None:
+    """The extraction (fit and calibration by 14 rules simulations) from the stored DP, run again."""
+    import yaml
+
+    monkeypatch.chdir(ROOT)
+    out = tmp_path / "rules.yaml"
+    assert main(["extract-rules", "results/dp_benchmark", "--out", str(out), "--quiet"]) == 0
+    fresh, stored = yaml.safe_load(out.read_text()), yaml.safe_load(STORED_RULES.read_text())
+    assert _figures(fresh) == pytest.approx(_figures(stored), rel=1e-9, abs=1e-12)
 
 
 CYCLE_RUNS = [p for p in SUMMARIES if json.loads(p.read_text()).get("task") in ("simulate", "dp", "benchmark")]
@@ -101,6 +129,7 @@ def test_every_stored_folder_is_cited_in_the_docs() -> None:
 RESOLVED = [
     "conventional",
     "baseline_rules",
+    "improved_rules",
     "gradeability",
     pytest.param("acceleration", marks=pytest.mark.slow),
 ]
