@@ -11,6 +11,7 @@ from hhv_nlp.models.design import DESIGN_BOUNDS, DESIGN_NAMES
 from hhv_nlp.schema import Field, ProblemError, validate
 
 NAME = "sequential_design"
+PARALLEL = True  # its tasks run on an executor: solve --workers / --scheduler (sequential/parallel.py)
 SPEC = {
     "design_space": Field("mapping", None),  # name: [lower, upper] in the name's units (default: Table 1)
     "hypercube_points": Field("int", 50, lo=2, hi=10000),
@@ -18,7 +19,7 @@ SPEC = {
     "seed": Field("int", 1, lo=0),
     "starts": Field("int", 5, lo=0, hi=100),  # SQP runs from the best feasible hypercube points (0: none)
     "sqp_max_iter": Field("int", 30, lo=1, hi=1000),
-    "workers": Field("int", None, lo=1, hi=256),  # processes (default: the machine's CPUs)
+    "workers": Field("int", None, lo=1, hi=256),  # processes (default: the machine's CPUs; solve --workers)
     "target_speed_mph": Field("number", 45.0, lo=1.0, hi=80.0),
     "limit_s": Field("number", 24.0, lo=0.1),
     "shift_time_s": Field("number", 0.6, lo=0.0, hi=3.0),  # the acceleration problem's (docs/calibration.md)
@@ -59,7 +60,7 @@ def run(problem, quiet: bool = True):
     from hhv_nlp.sequential.evaluation import DesignEvaluator, DesignSpace, Table2, performance_table
     from hhv_nlp.sequential.hypercube import maximin_hypercube
     from hhv_nlp.sequential.multistart import best_feasible, evaluate_points, multistart, objective_mpg
-    from hhv_nlp.sequential.parallel import default_executor
+    from hhv_nlp.sequential.parallel import open_executor
 
     o = problem.solver
     space = DesignSpace(tuple(o["design_space"][n][0] for n in DESIGN_NAMES),
@@ -71,21 +72,18 @@ def run(problem, quiet: bool = True):
     t0 = time.perf_counter()
     unit, info = maximin_hypercube(o["hypercube_points"], len(DESIGN_NAMES), o["hypercube_candidates"], o["seed"])
     designs = [space.design(u) for u in unit]
-    if not quiet:
-        print(f"  hypercube: {len(designs)} points, maximin of {o['hypercube_candidates']} candidates (minimum "
-              f"distance {info['min_distance']:.4f} in the unit cube); {o['workers']} worker(s)")
-    executor = default_executor(o["workers"])
     s_lo, s_hi = o["design_space"]["engine_scale"]
-    try:
+    # the scheduler is the command line's (--scheduler), or a Dask client or cluster object a caller sets
+    with open_executor(o["workers"], o.get("scheduler")) as (executor, where):
+        if not quiet:
+            print(f"  hypercube: {len(designs)} points, maximin of {o['hypercube_candidates']} candidates (minimum "
+                  f"distance {info['min_distance']:.4f} in the unit cube); on {where}")
         if s_hi > s_lo:  # the Table 2 quantities tabulated over the scales (sequential/evaluation.py)
             evaluate.table = performance_table(evaluate, s_lo, s_hi, executor, quiet=quiet)
         points = evaluate_points(evaluate, designs, executor, quiet)
         t_cube = time.perf_counter() - t0
         starts = best_feasible(points, o["starts"])
         runs = multistart(evaluate, space, [points[i]["design"] for i in starts], executor, o["sqp_max_iter"], quiet)
-    finally:
-        if executor is not None:
-            executor.shutdown()
     feasible = [e for e in points if e["feasible"]]
     if not feasible:
         from hhv_nlp.ocp.ipopt import SolverFailure
