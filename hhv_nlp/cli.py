@@ -81,8 +81,18 @@ def cmd_solve(args) -> int:
     from hhv_nlp.output_folder import check_output_path, output_lock
     from hhv_nlp.problem import load_problem
     from hhv_nlp.results import write_results
+    from hhv_nlp.schema import ProblemError, short
 
+    workers = _workers_flag(args.workers)
+    scheduler = None if args.scheduler is None else args.scheduler.strip()
+    if scheduler == "":
+        raise ProblemError(f"--scheduler: expected the address of a Dask scheduler, such as tcp://HOST:8786, got "
+                           f"{short(args.scheduler)}")
+    if workers is not None and scheduler is not None:
+        raise ProblemError("--workers and --scheduler: give one (with --scheduler the cluster's workers run the "
+                           "evaluations)")
     problem = load_problem(args.file)
+    _parallel_flags(problem, workers, scheduler)
     if args.out is not None:
         out, what = check_output_path(args.out, "--out", _read_by(problem)), "--out"
     else:
@@ -98,6 +108,38 @@ def cmd_solve(args) -> int:
     _warn_failed_limits(summary)
     print(f"results written to {out}/")
     return EXIT_OK
+
+
+def _workers_flag(text: str | None) -> int | None:
+    """``--workers`` as a number of processes (1 to 256, the range of ``solver.workers``), None when not given."""
+    from hhv_nlp.schema import ProblemError, short
+
+    if text is None:
+        return None
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if not 1 <= n <= 256:
+        raise ProblemError(f"--workers: expected a whole number of processes from 1 to 256, got {short(text)}")
+    return n
+
+
+def _parallel_flags(problem, workers: int | None, scheduler: str | None) -> None:
+    """``--workers`` and ``--scheduler`` into the validated problem's solver options; refused for a task without
+    parallel evaluations (:mod:`hhv_nlp.tasks`)."""
+    from hhv_nlp.schema import ProblemError
+    from hhv_nlp.tasks import TASKS
+
+    given = [f for f, v in (("--workers", workers), ("--scheduler", scheduler)) if v is not None]
+    if given and not TASKS[problem.task].parallel:
+        parallel = ", ".join(t.name for t in TASKS.values() if t.parallel)
+        raise ProblemError(f"{given[0]}: task {problem.task} has no parallel evaluations ({given[0]} applies to "
+                           f"task {parallel})")
+    if workers is not None:
+        problem.solver["workers"] = workers
+    if scheduler is not None:
+        problem.solver["scheduler"] = scheduler
 
 
 def _read_by(problem) -> tuple[Path, ...]:
@@ -202,6 +244,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("file")
     s.add_argument("--out", help="results folder (default: the problem's output, else results/<name>/)")
     s.add_argument("--quiet", action="store_true", help="no progress output")
+    s.add_argument("--workers", metavar="N", help="processes for the evaluations of a design study (overrides "
+                   "solver.workers; 1: this process)")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="run a design study's evaluations on the Dask cluster "
+                   "of this scheduler, e.g. tcp://HOST:8786 (extra 'cluster')")
     s.set_defaults(func=cmd_solve)
     v = sub.add_parser("validate", help="check problem files without solving")
     v.add_argument("files", nargs="+")

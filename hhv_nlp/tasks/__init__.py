@@ -6,6 +6,9 @@
 - ``run(problem, quiet)``: solve a validated :class:`~hhv_nlp.problem.Problem`; returns (Results, figure writer).
   Solvers are imported here, on use.
 
+A task whose evaluations run in parallel sets ``PARALLEL = True``: ``hhv-nlp solve --workers / --scheduler`` apply
+to it (``problem.solver["workers"]`` and ``problem.solver["scheduler"]``) and are refused for the others.
+
 A new task is a new module and a line in :data:`TASKS`.
 """
 
@@ -23,7 +26,8 @@ class Task:
     name: str
     options: Callable[..., dict]
     run: Callable[[Any, bool], tuple]
+    parallel: bool = False  # solve --workers / --scheduler apply (module docstring)
 
 
-TASKS: dict[str, Task] = {m.NAME: Task(m.NAME, m.options, m.run)
+TASKS: dict[str, Task] = {m.NAME: Task(m.NAME, m.options, m.run, getattr(m, "PARALLEL", False))
                           for m in (simulate, acceleration, gradeability, dp, benchmark, sequential_design)}
