@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from hhv_nlp.tasks import acceleration, benchmark, dp, gradeability, sequential_design, simulate
+from hhv_nlp.tasks import acceleration, benchmark, dp, gradeability, pipeline, sequential_design, simulate
 
 
 @dataclass(frozen=True)
@@ -30,4 +30,4 @@ class Task:
 
 
 TASKS: dict[str, Task] = {m.NAME: Task(m.NAME, m.options, m.run, getattr(m, "PARALLEL", False))
-                          for m in (simulate, acceleration, gradeability, dp, benchmark, sequential_design)}
+                          for m in (simulate, acceleration, gradeability, dp, benchmark, sequential_design, pipeline)}

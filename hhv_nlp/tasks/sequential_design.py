@@ -53,7 +53,25 @@ def options(p: dict, design: dict, src: str, base, cycle) -> dict:
     return o
 
 
-def run(problem, quiet: bool = True):
+def reusable_table(summary: dict, solver: dict, other: dict):
+    """The Table 2 interpolation of a finished study (its ``summary``, its options ``solver``) as a
+    :class:`~hhv_nlp.sequential.evaluation.PerformanceTable` for a study with options ``other`` on the same truck
+    (the quantities are engine-only: the accumulator's design and pressure limit do not enter), or None where the
+    engine scales' range or the Table 2 settings differ."""
+    from hhv_nlp.sequential.evaluation import PerformanceTable
+
+    t = summary.get("table2_interpolation")
+    keys = ("target_speed_mph", "limit_s", "shift_time_s", "grades_percent", "min_speeds_mph")
+    if t is None or any(solver[k] != other[k] for k in keys) or (
+            solver["design_space"]["engine_scale"] != other["design_space"]["engine_scale"]):
+        return None
+    return PerformanceTable(tuple(t["engine_scales"]), tuple(t["time_0_target_s"]),
+                            tuple(tuple(v) for v in t["grade_speeds_mph"]), dict(t["max_error_at_midpoints"]))
+
+
+def run(problem, quiet: bool = True, table=None):
+    """The study (module docstring); ``table``: a Table 2 interpolation of the same truck to use instead of
+    computing one (:func:`reusable_table`)."""
     import pandas as pd
 
     from hhv_nlp.results import Results
@@ -78,8 +96,12 @@ def run(problem, quiet: bool = True):
         if not quiet:
             print(f"  hypercube: {len(designs)} points, maximin of {o['hypercube_candidates']} candidates (minimum "
                   f"distance {info['min_distance']:.4f} in the unit cube); on {where}")
-        if s_hi > s_lo:  # the Table 2 quantities tabulated over the scales (sequential/evaluation.py)
+        if table is not None:
+            evaluate.table = table
+        elif s_hi > s_lo:  # the Table 2 quantities tabulated over the scales (sequential/evaluation.py)
             evaluate.table = performance_table(evaluate, s_lo, s_hi, executor, quiet=quiet)
+        else:  # s held: its Table 2 solved once here; the cache travels with the evaluator to every worker
+            evaluate.exact_performance(s_lo)
         points = evaluate_points(evaluate, designs, executor, quiet)
         t_cube = time.perf_counter() - t0
         starts = best_feasible(points, o["starts"])
