@@ -9,6 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
 from hhv_nlp.models.design import DESIGN_BOUNDS, DESIGN_NAMES  # noqa: E402
 
@@ -51,6 +52,27 @@ def figure_convergence(runs: list[dict], path: Path) -> None:
     ax.set_ylabel("charge-neutral fuel economy [mpg]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def figure_design_bounds(design: dict, lower, upper, s_min: float, path: Path) -> None:
+    """Each design variable within its bounds (0: lower, 1: upper), the engine scale's Table 2 bound marked."""
+    lo, hi = np.asarray(lower, float), np.asarray(upper, float)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    u = [(design[n] - lo[i]) / span[i] for i, n in enumerate(DESIGN_NAMES)]
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    ax.barh(range(len(u)), u, color="C0")
+    i_s = DESIGN_NAMES.index("engine_scale")
+    if hi[i_s] > lo[i_s]:
+        ax.plot([(s_min - lo[i_s]) / span[i_s]] * 2, [i_s - 0.4, i_s + 0.4], "r-", lw=2, label="Table 2 bound")
+        ax.legend(loc="lower right", fontsize=8)
+    ax.set_yticks(range(len(u)), [f"{n} = {design[n]:.4g} {DESIGN_BOUNDS[n][2]}" for n in DESIGN_NAMES],
+                  fontsize=8)
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_xlabel("position between the design space's bounds (0 lower, 1 upper)")
+    ax.set_title("co-design optimum in the design space")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

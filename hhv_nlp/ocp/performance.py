@@ -17,7 +17,7 @@ gear wins. Cross-check: a bracketing root-find of the force balance.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -276,15 +276,27 @@ def acceleration_nlp(truck: Truck, v_target: float, soc0: float, fidelity: str, 
 def _acceleration_phase_nlp(truck: Truck, v_target: float, soc0: float, fidelity: str, shift_time_s: float,
                             use_pm: bool, sim: dict, final_gear: int, intervals: int, method: str,
                             max_time_s: float | None, quiet: bool, max_iter: int, pm_min_stroke: float,
-                            extra: dict | None = None) -> dict:
+                            extra: dict | None = None, scale_bounds: tuple[float, float] | None = None) -> dict:
     """One phase structure (gears 1 .. ``final_gear``). While the PM drives its stroke is bounded to
     [pm_min_stroke, 1]: letting it reach 0 at an active empty-accumulator bound made IPOPT crawl (400
-    iterations without convergence); PM-off phases (after the accumulator empties) have no PM at all."""
+    iterations without convergence); PM-off phases (after the accumulator empties) have no PM at all.
+
+    ``scale_bounds``: the engine scale is a variable between these bounds and the NLP finds the smallest that
+    reaches ``v_target`` within ``max_time_s`` (the phase structure is the forward run's, ``sim``); the result's
+    ``engine_scale``."""
     dl, e, ad = truck.driveline, truck.engine, truck.accumulator
     v_full, v_empty = acc.soc_bounds_volume(ad)
     phases = plan_phases(truck, sim, v_target, use_pm, final_gear)
     hybrid = use_pm
     opti = ca.Opti()
+    s_var = None
+    if scale_bounds is not None:
+        if max_time_s is None:
+            raise ValueError("the smallest engine scale needs a time limit (max_time_s)")
+        s_var = opti.variable()
+        opti.subject_to(opti.bounded(scale_bounds[0], s_var, scale_bounds[1]))
+        opti.set_initial(s_var, truck.engine_scale)
+        truck = replace(truck, engine_scale=s_var)  # the engine's torque, scaled by a variable
     tr = sim["trace"]
     t_sim, v_sim = np.array(tr.time_s), np.array(tr.speed_mps)
     soc_sim = np.array(tr.soc)
@@ -413,9 +425,11 @@ def _acceleration_phase_nlp(truck: Truck, v_target: float, soc0: float, fidelity
             opti.set_initial(starts[i], v_lo)
         if not isinstance(ends[i], float) and i + 1 < len(phases) and phases[i + 1].after_shift:
             opti.set_initial(ends[i], v_hi)
+    time_row = None
     if max_time_s is not None:
-        opti.subject_to(obj_t <= max_time_s)
-    opti.minimize(obj_t)
+        time_row = obj_t <= max_time_s
+        opti.subject_to(time_row)
+    opti.minimize(obj_t if s_var is None else s_var)
     sol, stats = solve_opti(opti, "acceleration NLP" + (" (adaptive barrier update)" if extra else ""), quiet,
                             max_iter, extra=extra)
     # extract the solution as a trace (time, speed, gear, ...)
@@ -437,6 +451,9 @@ def _acceleration_phase_nlp(truck: Truck, v_target: float, soc0: float, fidelity
     t_arr, v_arr = np.array(out_t), np.array(out_v)
     t25 = _first_crossing(t_arr, v_arr, 25 * MPH)
     return {"time_s": float(sol.value(obj_t)), "time_25mph_s": t25, "shift_speeds_mps": shift_speeds,
+            "engine_scale": float(sol.value(s_var)) if s_var is not None else float(truck.engine_scale),
+            # d objective / d time limit (IPOPT's multiplier of the time row; an upper bound: -lambda)
+            "d_objective_d_time_limit": None if time_row is None else -float(sol.value(opti.dual(time_row))),
             "status": stats["return_status"], "iterations": int(stats["iter_count"]),
             "trace": {"time_s": t_arr, "speed_mps": v_arr, "gear": np.array(out_g), "soc": np.array(out_soc),
                       "engine_speed_rad_s": np.array(out_w)}}
@@ -536,3 +553,77 @@ def gradeability_nlp(truck: Truck, grade_rad: float, quiet: bool = True) -> dict
     return best
 
 
+
+
+# ----------------------------------------------------------------------------------- the smallest engine scale
+def smallest_scale_acceleration(truck: Truck, v_target: float, limit_s: float, shift_time_s: float,
+                                bounds: tuple[float, float], intervals: int = 30, quiet: bool = True) -> dict:
+    """The smallest engine scale within ``bounds`` that takes the truck from rest to ``v_target`` [m/s] within
+    ``limit_s``, engine only (the acceleration NLP with the scale as its variable and the time as a constraint;
+    the final gear and the one below, as :func:`acceleration_nlp`). The phase structure is the forward run's at
+    the truck's own scale, then once more at the scale found (a scale far from the truck's may use other gears).
+    Returns ``engine_scale``, the phase NLP's result at it and the forward runs' scales."""
+    best, failure = None, None
+    t = truck
+    for _ in range(2):
+        sim = full_throttle_simulation(t, v_target, 0.0, "adiabatic", shift_time_s, False)
+        finals = [sim["final_gear"]] + ([sim["final_gear"] - 1] if sim["final_gear"] > 1 else [])
+        for g in finals:
+            for extra in (None, RETRY):
+                try:
+                    r = _acceleration_phase_nlp(t, v_target, 0.0, "adiabatic", shift_time_s, False, sim, g, intervals,
+                                                "trapezoidal", limit_s, quiet, 3000, PM_MIN_STROKE, extra,
+                                                scale_bounds=bounds)
+                except SolverFailure as exc:
+                    failure = exc
+                    continue
+                r["final_gear"] = g
+                if best is None or r["engine_scale"] < best["engine_scale"]:
+                    best = r
+                break
+        if best is None:
+            break
+        t = replace(truck, engine_scale=best["engine_scale"])
+    if best is None:
+        raise failure
+    best["d_scale_d_limit"] = best["d_objective_d_time_limit"]
+    return best
+
+
+def smallest_scale_gradeability(truck: Truck, grade_rad: float, v_min: float, bounds: tuple[float, float],
+                                quiet: bool = True) -> dict:
+    """The smallest engine scale within ``bounds`` at which the truck holds at least ``v_min`` [m/s] on
+    ``grade_rad`` in some locked gear, engine only: per gear, min s over (s, v) with v >= v_min in the gear's
+    speed range and the excess force >= 0 (IPOPT); the best gear wins. Returns ``engine_scale``, ``gear``,
+    ``speed_mps`` and the per-gear scales (None: the gear cannot within the bounds)."""
+    dl = truck.driveline
+    best = {"engine_scale": None, "gear": None, "speed_mps": None}
+    per_gear = {}
+    for g in range(1, dl.n_gears + 1):
+        if g in dl.converter_gears:
+            continue
+        v_lo, v_hi = locked_gear_speed_range(truck, g)
+        if v_hi < v_min:
+            per_gear[g] = None
+            continue
+        opti = ca.Opti()
+        s, v = opti.variable(), opti.variable()
+        ts = replace(truck, engine_scale=s)
+        opti.subject_to(opti.bounded(bounds[0], s, bounds[1]))
+        opti.subject_to(opti.bounded(max(v_lo, v_min), v, v_hi))
+        opti.subject_to(excess_force(ts, v, g, grade_rad) / 1e3 >= 0)
+        opti.minimize(s)
+        opti.set_initial(s, bounds[1])
+        opti.set_initial(v, max(v_lo, v_min))
+        try:
+            sol, _ = solve_opti(opti, f"smallest engine scale on the grade, gear {g}", quiet)
+        except SolverFailure as exc:
+            if exc.status in ("Infeasible_Problem_Detected", "Restoration_Failed"):
+                per_gear[g] = None
+                continue
+            raise
+        per_gear[g] = float(sol.value(s))
+        if best["engine_scale"] is None or per_gear[g] < best["engine_scale"]:
+            best.update(engine_scale=per_gear[g], gear=g, speed_mps=float(sol.value(v)))
+    best["per_gear"] = per_gear
+    return best

@@ -18,7 +18,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from hhv_nlp.tasks import acceleration, benchmark, dp, gradeability, pipeline, sequential_design, simulate
+from hhv_nlp.tasks import (
+    acceleration,
+    benchmark,
+    codesign,
+    dp,
+    gradeability,
+    pipeline,
+    sequential_design,
+    simulate,
+)
 
 
 @dataclass(frozen=True)
@@ -30,4 +39,5 @@ class Task:
 
 
 TASKS: dict[str, Task] = {m.NAME: Task(m.NAME, m.options, m.run, getattr(m, "PARALLEL", False))
-                          for m in (simulate, acceleration, gradeability, dp, benchmark, sequential_design, pipeline)}
+                          for m in (simulate, acceleration, gradeability, dp, benchmark, sequential_design, pipeline,
+                                    codesign)}

@@ -28,14 +28,10 @@ SPEC = {
 }
 
 
-def options(p: dict, design: dict, src: str, base, cycle) -> dict:
-    o = validate(dict(p["solver"]), SPEC, src, "solver.")
-    if p["powertrain"] != "hybrid":
-        raise ProblemError(f"{src}: key 'powertrain': a design study sizes the hybrid (powertrain: hybrid)")
-    if len(o["grades_percent"]) != len(o["min_speeds_mph"]):
-        raise ProblemError(f"{src}: key 'solver.min_speeds_mph': expected one limit per grade "
-                           f"({len(o['grades_percent'])}), got {len(o['min_speeds_mph'])}")
-    space = dict(o["design_space"] or {})
+def design_space_option(space: dict | None, src: str) -> dict[str, list[float]]:
+    """``solver.design_space`` validated: [lower, upper] per design variable (Table 1 units), Table 1's where not
+    given; lower = upper holds a variable."""
+    space = dict(space or {})
     bounds = {}
     for n in DESIGN_NAMES:
         lo, hi, unit = DESIGN_BOUNDS[n]
@@ -48,7 +44,17 @@ def options(p: dict, design: dict, src: str, base, cycle) -> dict:
     if space:
         raise ProblemError(f"{src}: unknown key 'solver.design_space.{next(iter(space))}'; allowed keys: "
                            f"{', '.join(DESIGN_NAMES)}")
-    o["design_space"] = bounds
+    return bounds
+
+
+def options(p: dict, design: dict, src: str, base, cycle) -> dict:
+    o = validate(dict(p["solver"]), SPEC, src, "solver.")
+    if p["powertrain"] != "hybrid":
+        raise ProblemError(f"{src}: key 'powertrain': a design study sizes the hybrid (powertrain: hybrid)")
+    if len(o["grades_percent"]) != len(o["min_speeds_mph"]):
+        raise ProblemError(f"{src}: key 'solver.min_speeds_mph': expected one limit per grade "
+                           f"({len(o['grades_percent'])}), got {len(o['min_speeds_mph'])}")
+    o["design_space"] = design_space_option(o["design_space"], src)
     o["workers"] = o["workers"] or os.cpu_count() or 1
     return o
 

@@ -1,0 +1,179 @@
+"""The simultaneous co-design: the six Table 1 design variables and the power-management trajectories in one
+IPOPT NLP (the envelope method's integer problem with the design as variables).
+
+The benchmark's integer choices (the gear of every interval, the PM's clutch, each stroke's direction) are not
+smooth in the design, so the co-design alternates two solves until they agree:
+
+1. the benchmark NLP at the current design, with its integer handling (:class:`~hhv_nlp.ocp.envelope.EnvelopeNLP`);
+2. the joint NLP: those integers held, every trajectory and the design free (:meth:`EnvelopeNLP.design_model`,
+   the same plant model with the design as a CasADi input), from the benchmark's solution.
+
+A pass whose joint NLP saves less than ``tol_g`` at its integers ends the loop: the design is then stationary for
+the benchmark's own integers. The result is the best benchmark solution found (its fuel is what the design gets
+with the integers re-optimised), so the answer is always a benchmark solution at a design, never the joint NLP's
+own relaxed figure.
+
+Path constraints of the joint NLP beyond the benchmark's: the PM's speed limit (it falls with the displacement)
+in every interval it is engaged, at the box stage the benchmark chose there; the pressure limit and SOC in
+[0, 1] are the benchmark's own rows and bounds, which the design enters through the plant model.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from hhv_nlp.models import pump_motor as pm
+from hhv_nlp.models.design import DESIGN_NAMES
+from hhv_nlp.ocp.ipopt import SolverFailure, ipopt_options, run_ipopt
+from hhv_nlp.ocp.pm_problem import P_BOX_HIGH, P_BOX_LOW, P_WPROP
+
+SPEED_SCALE = 100.0  # rad/s per unit of the speed-limit rows
+
+
+@dataclass
+class JointSolve:
+    """One joint NLP: the design it found, its cost [g] at the held integers, IPOPT's status and iterations, the
+    multipliers of the design's bounds per unit of each variable [g per unit] (positive: raising the bound saves
+    fuel) and those of the speed-limit rows."""
+
+    design: dict
+    cost_g: float
+    status: str
+    iterations: int
+    seconds: float
+    bound_multipliers: dict
+    speed_rows_active: bool
+
+
+@dataclass
+class CoDesignPass:
+    design: dict
+    benchmark_cost_g: float
+    benchmark_fuel_g: float
+    joint: JointSolve | None = None
+
+
+@dataclass
+class CoDesignResult:
+    design: dict
+    solution: object  # the BenchmarkSolution at the design
+    nlp: object  # the EnvelopeNLP at the design
+    passes: list[CoDesignPass] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def joint_nlp(env, sol, lower: np.ndarray, upper: np.ndarray, quiet: bool = True, max_iter: int = 500,
+              tol: float = 1e-8, trust: float = 1.0) -> JointSolve:
+    """The joint NLP (module docstring) at the integers of ``sol``, the benchmark solution of ``env``; the design
+    between ``lower`` and ``upper`` (Table 1 units, order of DESIGN_NAMES; lower = upper holds one)."""
+    t0 = time.perf_counter()
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    span = upper - lower
+    F = env.design_model(sol.gear, sol.engaged)
+    problem, (lbS, ubS, lbZ, ubZ), lbg, ubg = env.integer_problem(sol.gear, sol.engaged, sol.x)
+    lbx, ubx = env.join(lbS, lbZ), env.join(ubS, ubZ)
+    X, u = ca.MX.sym("x", len(lbx)), ca.MX.sym("u", len(DESIGN_NAMES))
+    d = ca.DM(lower) + ca.DM(span) * u  # unit coordinates: every variable O(1) for IPOPT
+    f, g = F(X, d)
+    iD, ig = DESIGN_NAMES.index("pm_displacement_l"), DESIGN_NAMES.index("pm_gear_ratio")
+    engaged = np.asarray(sol.engaged) > 0.5
+    w_prop = env.P[P_WPROP]
+    rows, lb_r, ub_r = [], [], []
+    w_lim = pm.max_speed(env.truck.pm, d[iD] * 1e-3)
+    hi_w = w_prop[engaged & (env.P[P_BOX_HIGH] > 0)]
+    lo_w = w_prop[engaged & (env.P[P_BOX_LOW] > 0)]
+    if len(hi_w):
+        rows.append((d[ig] * float(hi_w.max()) - w_lim) / SPEED_SCALE)
+    if len(lo_w):
+        rows.append((float(lo_w.max()) - w_lim) / SPEED_SCALE)
+    lb_r, ub_r = [-np.inf] * len(rows), [0.0] * len(rows)
+    nlp = {"x": ca.vertcat(X, u), "f": f, "g": ca.vertcat(g, *rows)}
+    solver = ca.nlpsol("codesign", "ipopt", nlp, ipopt_options(quiet, max_iter, tol))
+    u0 = np.where(span > 0, (env_design_vector(env) - lower) / np.where(span > 0, span, 1.0), 0.0)
+    u0 = np.clip(u0, 0.0, 1.0)
+    lbu = np.where(span > 0, np.maximum(u0 - trust, 0.0), 0.0)
+    ubu = np.where(span > 0, np.minimum(u0 + trust, 1.0), 0.0)
+    x0 = np.clip(np.r_[np.asarray(sol.decision, float).ravel(), u0], np.r_[lbx, lbu], np.r_[ubx, ubu])
+    res = run_ipopt(solver, "joint NLP (design and trajectories, integers held)", quiet, x0=x0,
+                    lbx=np.r_[lbx, lbu], ubx=np.r_[ubx, ubu], lbg=np.r_[lbg, lb_r], ubg=np.r_[ubg, ub_r],
+                    p=env.soc_final, label="co-design", feasible_at_limit=True)
+    if not res.used:
+        raise res.failure("co-design (joint NLP)")
+    xs = np.asarray(res.sol["x"]).ravel()
+    uo = xs[len(lbx):]
+    design = {n: float(v) for n, v in zip(DESIGN_NAMES, lower + span * uo, strict=True)}
+    lam_u = np.asarray(res.sol["lam_x"]).ravel()[len(lbx):]
+    # IPOPT's bound multiplier: d cost / d (active bound) in unit coordinates; per unit of the variable, and
+    # signed so that a positive value means raising that variable's active bound would save fuel
+    per_unit = np.where(span > 0, -lam_u / np.where(span > 0, span, 1.0), 0.0)
+    lam_g = np.asarray(res.sol["lam_g"]).ravel()
+    return JointSolve(design, float(res.sol["f"]), res.status, int(res.stats.get("iter_count", 0)),
+                      time.perf_counter() - t0, {n: float(v) for n, v in zip(DESIGN_NAMES, per_unit, strict=True)},
+                      bool(len(rows) and np.any(np.abs(lam_g[len(lam_g) - len(rows):]) > 1e-9)))
+
+
+def env_design_vector(env) -> np.ndarray:
+    """The design of a benchmark NLP's truck as a vector (order of DESIGN_NAMES, Table 1 units)."""
+    from hhv_nlp.models.design import design_of
+
+    return np.asarray(design_of(env.truck).as_vector(), float).ravel()
+
+
+TRUST_START, TRUST_MAX, TRUST_MIN = 0.2, 0.5, 0.01  # the joint NLP's design move, in unit-cube coordinates
+
+
+def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: float = 0.05,
+             quiet: bool = True) -> CoDesignResult:
+    """The co-design loop (module docstring) from design ``start``; ``build(design)`` returns the benchmark NLP
+    (an :class:`~hhv_nlp.ocp.envelope.EnvelopeNLP`) at a design.
+
+    The joint NLP holds the best benchmark solution's integers and may move the design by at most ``trust`` in
+    unit-cube coordinates; the benchmark at its design is accepted when it saves fuel (the trust region grows by
+    half, to at most TRUST_MAX), else the trust region halves. The loop ends when the joint NLP saves less than
+    ``tol_g`` at the held integers (stationary), the trust region falls below TRUST_MIN, or after ``max_passes``
+    joint NLPs. Raises SolverFailure when the first benchmark solve fails."""
+    t0 = time.perf_counter()
+    env = build(dict(start))
+    sol = env.solve(quiet=quiet)
+    best = (env, sol, dict(start))
+    passes = [CoDesignPass(dict(start), float(sol.total_cost), float(np.sum(sol.fuel_g)))]
+    trust = TRUST_START
+    say = (lambda m: None) if quiet else (lambda m: print(f"  co-design: {m}", flush=True))
+    say(f"benchmark at the start: {sol.total_cost:.3f} g")
+    for k in range(max_passes):
+        env, sol, design = best
+        try:
+            joint = joint_nlp(env, sol, lower, upper, quiet, trust=trust)
+        except SolverFailure as exc:
+            say(f"pass {k + 1}: joint NLP failed ({exc.status}); trust region {trust:g} -> {trust / 2:g}")
+            trust /= 2
+            if trust < TRUST_MIN:
+                break
+            continue
+        passes[-1].joint = joint
+        saving = sol.total_cost - joint.cost_g
+        say(f"pass {k + 1}: joint NLP {joint.cost_g:.3f} g at its integers ({joint.status}, {joint.iterations} "
+            f"iterations, trust {trust:g})")
+        if saving < tol_g:
+            break
+        try:
+            env2 = build(joint.design)
+            sol2 = env2.solve(quiet=quiet)
+            cost2 = float(sol2.total_cost)
+        except SolverFailure:
+            sol2, cost2 = None, np.inf
+        passes.append(CoDesignPass(dict(joint.design), cost2, float(np.sum(sol2.fuel_g)) if sol2 else np.nan))
+        say(f"pass {k + 1}: benchmark at its design {cost2:.3f} g")
+        if cost2 < sol.total_cost - 1e-9:
+            best = (env2, sol2, dict(joint.design))
+            trust = min(1.5 * trust, TRUST_MAX)
+        else:
+            trust /= 2
+            if trust < TRUST_MIN:
+                break
+    env, sol, design = best
+    return CoDesignResult(design, sol, env, passes, time.perf_counter() - t0)
