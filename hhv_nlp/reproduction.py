@@ -89,6 +89,10 @@ def write_report(summary: dict, stages: dict, rules, path: Path, figures: list[s
         nlp = st["nlp"]
         lines.append(f"| benchmark NLP at the stage-1 design | - | {nlp['fuel_economy_mpg']:.2f} (fuel "
                      f"{100 * (nlp['fuel_kg'] / st['dp']['fuel_kg'] - 1):+.2f} % against the DP) |")
+    elif "nlp" in summary.get("failed_stages", {}):
+        f = summary["failed_stages"]["nlp"]
+        lines.append(f"| benchmark NLP at the stage-1 design | - | failed, IPOPT status {f['status']}: "
+                     f"{f['message']} |")
     lines += [
         f"| improved rules at the stage-1 design (§8) | {P['improved_rules_mpg']} "
         f"({_pct(P['improved_rules_mpg'], P['conventional_mpg'])}) | {imp1:.2f} ({_pct(imp1, conv)}) |",

@@ -91,3 +91,22 @@ def test_pipeline_refuses_another_controller_and_bad_stage_options(tmp_path, cap
     p.write_text(SMALL.replace("dp: {soc_points: 51", "dp: {soc_point: 51"))
     assert main(["validate", str(p)]) == 2
     assert "unknown key 'solver.dp.soc_point'" in capsys.readouterr().err
+
+
+def test_a_failed_nlp_stage_is_reported_and_the_pipeline_goes_on(tmp_path, monkeypatch):
+    from hhv_nlp.ocp.ipopt import SolverFailure
+    from hhv_nlp.tasks import benchmark
+
+    def failing(problem, quiet=True):
+        raise SolverFailure("benchmark NLP (envelope, integer)", "Infeasible_Problem_Detected", 94)
+
+    monkeypatch.setattr(benchmark, "run", failing)
+    text = (SMALL.replace("[0, 120]", "[0, 60]").replace("hypercube_points: 3", "hypercube_points: 2")
+            .replace("starts: 1", "starts: 0"))
+    (tmp_path / "p.yaml").write_text(text)
+    assert main(["solve", str(tmp_path / "p.yaml"), "--out", str(tmp_path / "res"), "--quiet"]) == 0
+    top = _summary(tmp_path / "res")
+    assert top["failed_stages"]["nlp"]["status"] == "Infeasible_Problem_Detected"
+    assert "nlp" not in top["stages"] and not (tmp_path / "res" / "nlp").exists()
+    assert "failed, IPOPT status Infeasible_Problem_Detected" in (tmp_path / "res" / "reproduction.md").read_text()
+    assert (tmp_path / "res" / "stage2" / "summary.json").is_file()

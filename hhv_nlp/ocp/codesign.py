@@ -104,7 +104,7 @@ def joint_nlp(env, sol, lower: np.ndarray, upper: np.ndarray, quiet: bool = True
     if not res.used:
         raise res.failure("co-design (joint NLP)")
     xs = np.asarray(res.sol["x"]).ravel()
-    uo = xs[len(lbx):]
+    uo = np.clip(xs[len(lbx):], lbu, ubu)  # IPOPT relaxes bounds by about 1e-8: the design stays within them
     design = {n: float(v) for n, v in zip(DESIGN_NAMES, lower + span * uo, strict=True)}
     lam_u = np.asarray(res.sol["lam_x"]).ravel()[len(lbx):]
     # IPOPT's bound multiplier: d cost / d (active bound) in unit coordinates; per unit of the variable, and
@@ -123,7 +123,7 @@ def env_design_vector(env) -> np.ndarray:
     return np.asarray(design_of(env.truck).as_vector(), float).ravel()
 
 
-TRUST_START, TRUST_MAX, TRUST_MIN = 0.2, 0.5, 0.01  # the joint NLP's design move, in unit-cube coordinates
+TRUST_START, TRUST_MAX, TRUST_MIN = 0.2, 0.5, 0.02  # the joint NLP's design move, in unit-cube coordinates
 
 
 def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: float = 0.05,

@@ -65,6 +65,7 @@ def options(p: dict, design: dict, src: str, base, cycle) -> dict:
 def run(problem, quiet: bool = True):
     from hhv_nlp.control.extraction import calibrate_motor_acceleration, extract_rules
     from hhv_nlp.models.powertrain import build_truck
+    from hhv_nlp.ocp.ipopt import SolverFailure
     from hhv_nlp.reproduction import stage_figures, write_report
     from hhv_nlp.results import Results
     from hhv_nlp.simulate import simulate_conventional, simulate_hybrid
@@ -104,10 +105,18 @@ def run(problem, quiet: bool = True):
                  soc_final=o["benchmark_soc"])
     res_dp, figs_dp = stage("dp", lambda: dp.run(sub("dp", o["dp_solver"], name="dp", **bench), quiet))
     stages["dp"] = (res_dp, figs_dp)
+    failures: dict[str, dict] = {}
     if o["benchmark_nlp"]:
-        res_nlp, figs_nlp = stage("nlp", lambda: benchmark.run(sub("benchmark", o["nlp_solver"], name="nlp",
-                                                                   **bench), quiet))
-        stages["nlp"] = (res_nlp, figs_nlp)
+        # the NLP is the DP's cross-check here (the rules are fitted to the DP): a failure is reported in the
+        # summary and the report, with IPOPT's status, and the pipeline goes on
+        try:
+            res_nlp, figs_nlp = stage("nlp", lambda: benchmark.run(sub("benchmark", o["nlp_solver"], name="nlp",
+                                                                       **bench), quiet))
+            stages["nlp"] = (res_nlp, figs_nlp)
+        except SolverFailure as exc:
+            failures["nlp"] = {"status": exc.status, "message": " ".join(str(exc).split())}
+            if not quiet:
+                print(f"pipeline: nlp failed ({exc.status}); the pipeline goes on without it", flush=True)
 
     def fit_rules():
         rules, points = extract_rules(truck1, problem.cycle, res_dp.timeseries, {"result": "dp",
@@ -142,6 +151,7 @@ def run(problem, quiet: bool = True):
     summary = {name: _key_figures(r.summary) for name, (r, _) in stages.items()}
     summary = {
         "stages": summary,
+        "failed_stages": failures,
         "stage_seconds": times,
         "rules": {"power_split": dict(rules.split.__dict__), "fit": rules.fit},
         "design": res2.summary["design"],

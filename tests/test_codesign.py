@@ -1,0 +1,104 @@
+"""The co-design: the smallest engine scale of each Table 2 requirement against a bisection on (and a re-solve
+of) its own NLP, and the co-design loop on a short cycle against the benchmark at its start and the DP at its
+optimum."""
+
+import copy
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hhv_nlp.cycles import MPH, two_launches_cycle
+from hhv_nlp.models.design import DESIGN_NAMES
+from hhv_nlp.models.powertrain import build_truck
+from hhv_nlp.ocp.performance import (
+    acceleration_nlp,
+    full_throttle_simulation,
+    gradeability_nlp,
+    smallest_scale_acceleration,
+    smallest_scale_gradeability,
+)
+
+
+def _time(truck, s):
+    t = replace(truck, engine_scale=s)
+    sim = full_throttle_simulation(t, 45 * MPH, 0.0, "adiabatic", 0.6, False)
+    return acceleration_nlp(t, 45 * MPH, 0.0, "adiabatic", 0.6, False, sim)["time_s"]
+
+
+@pytest.mark.slow  # a bisection of acceleration NLPs
+def test_smallest_scale_for_the_acceleration_is_the_bisections(hybrid_truck):
+    r = smallest_scale_acceleration(hybrid_truck, 45 * MPH, 24.0, 0.6, (0.9, 1.1))
+    lo, hi = 0.93, 0.95
+    assert _time(hybrid_truck, lo) > 24.0 > _time(hybrid_truck, hi)
+    while hi - lo > 2e-4:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _time(hybrid_truck, mid) > 24.0 else (lo, mid)
+    assert lo - 1e-4 <= r["engine_scale"] <= hi + 1e-4
+    assert r["time_s"] == pytest.approx(24.0, abs=1e-4)
+    # the multiplier: d s_min / d limit against a re-solve with the limit a quarter second longer
+    moved = smallest_scale_acceleration(hybrid_truck, 45 * MPH, 24.25, 0.6, (0.9, 1.1))
+    fd = (moved["engine_scale"] - r["engine_scale"]) / 0.25
+    assert r["d_scale_d_limit"] == pytest.approx(fd, rel=0.1)
+
+
+@pytest.mark.parametrize("grade, v_min", [(2.0, 55.0), (3.0, 45.0)])
+def test_smallest_scale_on_a_grade_holds_the_speed_just_so(hybrid_truck, grade, v_min):
+    rad = float(np.arctan(grade / 100.0))
+    r = smallest_scale_gradeability(hybrid_truck, rad, v_min * MPH, (0.5, 1.1))
+    s = r["engine_scale"]
+    at = gradeability_nlp(replace(hybrid_truck, engine_scale=s), rad)["speed_mps"] / MPH
+    below = gradeability_nlp(replace(hybrid_truck, engine_scale=0.99 * s), rad)["speed_mps"] / MPH
+    assert at == pytest.approx(v_min, abs=0.01)
+    assert below < v_min - 0.1
+
+
+@pytest.fixture(scope="module")
+def launch_codesign(fmtv_vehicle):
+    """The co-design on the two-launch cycle, adiabatic, SOC 0.3 -> 0.3, the engine scale held (the cycle says
+    nothing of performance) and the other five variables free within Table 1."""
+    from hhv_nlp.models.design import DESIGN_BOUNDS
+    from hhv_nlp.ocp.codesign import codesign
+    from hhv_nlp.ocp.envelope import EnvelopeNLP
+    from hhv_nlp.ocp.pm_options import benchmark_options
+
+    cyc = two_launches_cycle()
+    d0 = dict(fmtv_vehicle["design"])
+
+    def build(d):
+        return EnvelopeNLP(build_truck(copy.deepcopy(fmtv_vehicle), d), cyc, "adiabatic", 0.3, 0.3,
+                           benchmark_options("envelope"))
+
+    lo = np.array([DESIGN_BOUNDS[n][0] for n in DESIGN_NAMES])
+    hi = np.array([DESIGN_BOUNDS[n][1] for n in DESIGN_NAMES])
+    i_s = DESIGN_NAMES.index("engine_scale")
+    lo[i_s] = hi[i_s] = d0["engine_scale"]
+    return codesign(build, d0, lo, hi, max_passes=6), lo, hi, cyc, build
+
+
+@pytest.mark.slow
+def test_codesign_saves_fuel_within_its_bounds_and_the_dp_agrees(launch_codesign, fmtv_vehicle):
+    from hhv_nlp.dp import DPOptions, solve_dp
+    from hhv_nlp.models.pump_motor import box_selection
+
+    r, lo, hi, cyc, _ = launch_codesign
+    start = r.passes[0].benchmark_cost_g
+    assert r.solution.total_cost < start - 1.0  # the two-launch cycle's start is far from its optimum
+    x = np.array([r.design[n] for n in DESIGN_NAMES])
+    assert np.all(x >= lo - 1e-7) and np.all(x <= hi + 1e-7)
+    # the answer is a benchmark solution at the design: its own box stages, so the PM within its speed limit
+    t = r.nlp.truck
+    ratio, _, w_pm = box_selection(t.pm, t.pm_displacement_m3, r.nlp.P[2], t.pm_gear_ratio)
+    assert np.all(w_pm <= __import__("hhv_nlp.models.pump_motor", fromlist=["max_speed"]).max_speed(
+        t.pm, t.pm_displacement_m3) + 1e-9)
+    dp = solve_dp(t, cyc, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801, stroke_points=41))
+    assert r.solution.total_cost == pytest.approx(dp.total_cost, rel=0.01)  # the short cycle's bound (benchmark.md)
+
+
+@pytest.mark.slow
+def test_codesign_stops_where_its_joint_nlp_saves_nothing(launch_codesign):
+    from hhv_nlp.ocp.codesign import joint_nlp
+
+    r, lo, hi, _, _ = launch_codesign
+    again = joint_nlp(r.nlp, r.solution, lo, hi, trust=0.05)
+    assert again.cost_g > r.solution.total_cost - 0.5
