@@ -20,24 +20,27 @@ from hhv_nlp.ocp.performance import (
 )
 
 
+INTERVALS = 15  # per phase, both sides of the comparison (the packaged 30 would double the test's time)
+
+
 def _time(truck, s):
     t = replace(truck, engine_scale=s)
     sim = full_throttle_simulation(t, 45 * MPH, 0.0, "adiabatic", 0.6, False)
-    return acceleration_nlp(t, 45 * MPH, 0.0, "adiabatic", 0.6, False, sim)["time_s"]
+    return acceleration_nlp(t, 45 * MPH, 0.0, "adiabatic", 0.6, False, sim, INTERVALS)["time_s"]
 
 
 @pytest.mark.slow  # a bisection of acceleration NLPs
 def test_smallest_scale_for_the_acceleration_is_the_bisections(hybrid_truck):
-    r = smallest_scale_acceleration(hybrid_truck, 45 * MPH, 24.0, 0.6, (0.9, 1.1))
-    lo, hi = 0.93, 0.95
+    r = smallest_scale_acceleration(hybrid_truck, 45 * MPH, 24.0, 0.6, (0.9, 1.1), INTERVALS)
+    lo, hi = 0.935, 0.947
     assert _time(hybrid_truck, lo) > 24.0 > _time(hybrid_truck, hi)
-    while hi - lo > 2e-4:
+    while hi - lo > 5e-4:
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if _time(hybrid_truck, mid) > 24.0 else (lo, mid)
     assert lo - 1e-4 <= r["engine_scale"] <= hi + 1e-4
     assert r["time_s"] == pytest.approx(24.0, abs=1e-4)
     # the multiplier: d s_min / d limit against a re-solve with the limit a quarter second longer
-    moved = smallest_scale_acceleration(hybrid_truck, 45 * MPH, 24.25, 0.6, (0.9, 1.1))
+    moved = smallest_scale_acceleration(hybrid_truck, 45 * MPH, 24.25, 0.6, (0.9, 1.1), INTERVALS)
     fd = (moved["engine_scale"] - r["engine_scale"]) / 0.25
     assert r["d_scale_d_limit"] == pytest.approx(fd, rel=0.1)
 

@@ -516,6 +516,16 @@ GRADE_AGREEMENT_MPS = 0.05  # NLP against root-find: a larger gap means one of t
 GRADE_START_SAMPLES = 60  # speeds per gear sampled for the gradeability NLP's start
 
 
+def _gear_solve(opti: ca.Opti, what: str, quiet: bool):
+    """(sol, stats) of one gear's NLP, None where IPOPT finds that the gear cannot (infeasible)."""
+    try:
+        return solve_opti(opti, what, quiet)
+    except SolverFailure as exc:
+        if exc.status in ("Infeasible_Problem_Detected", "Restoration_Failed"):
+            return None
+        raise
+
+
 def gradeability_nlp(truck: Truck, grade_rad: float, quiet: bool = True) -> dict:
     """For each locked gear: max v s.t. excess force >= 0 and engine-speed limits (IPOPT); best gear wins."""
     dl = truck.driveline
@@ -538,13 +548,11 @@ def gradeability_nlp(truck: Truck, grade_rad: float, quiet: bool = True) -> dict
         opti.subject_to(excess_force(truck, v, g, grade_rad) / 1e3 >= 0)
         opti.minimize(-v)
         opti.set_initial(v, feasible[-1])
-        try:
-            sol, stats = solve_opti(opti, f"gradeability NLP, gear {g}", quiet)
-        except SolverFailure as exc:
-            if exc.status in ("Infeasible_Problem_Detected", "Restoration_Failed"):
-                per_gear[g] = None
-                continue
-            raise
+        solved = _gear_solve(opti, f"gradeability NLP, gear {g}", quiet)
+        if solved is None:
+            per_gear[g] = None
+            continue
+        sol, stats = solved
         per_gear[g] = float(sol.value(v))
         best["iterations"] += int(stats["iter_count"])
         if per_gear[g] > best["speed_mps"]:
@@ -615,13 +623,11 @@ def smallest_scale_gradeability(truck: Truck, grade_rad: float, v_min: float, bo
         opti.minimize(s)
         opti.set_initial(s, bounds[1])
         opti.set_initial(v, max(v_lo, v_min))
-        try:
-            sol, _ = solve_opti(opti, f"smallest engine scale on the grade, gear {g}", quiet)
-        except SolverFailure as exc:
-            if exc.status in ("Infeasible_Problem_Detected", "Restoration_Failed"):
-                per_gear[g] = None
-                continue
-            raise
+        solved = _gear_solve(opti, f"smallest engine scale on the grade, gear {g}", quiet)
+        if solved is None:
+            per_gear[g] = None
+            continue
+        sol = solved[0]
         per_gear[g] = float(sol.value(s))
         if best["engine_scale"] is None or per_gear[g] < best["engine_scale"]:
             best.update(engine_scale=per_gear[g], gear=g, speed_mps=float(sol.value(v)))
