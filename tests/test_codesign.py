@@ -19,7 +19,6 @@ from hhv_nlp.ocp.performance import (
     smallest_scale_gradeability,
 )
 
-
 INTERVALS = 15  # per phase, both sides of the comparison (the packaged 30 would double the test's time)
 
 
@@ -82,7 +81,7 @@ def launch_codesign(fmtv_vehicle):
 @pytest.mark.slow
 def test_codesign_saves_fuel_within_its_bounds_and_the_dp_agrees(launch_codesign, fmtv_vehicle):
     from hhv_nlp.dp import DPOptions, solve_dp
-    from hhv_nlp.models.pump_motor import box_selection
+    from hhv_nlp.models.pump_motor import box_selection, max_speed
 
     r, lo, hi, cyc, _ = launch_codesign
     start = r.passes[0].benchmark_cost_g
@@ -92,8 +91,7 @@ def test_codesign_saves_fuel_within_its_bounds_and_the_dp_agrees(launch_codesign
     # the answer is a benchmark solution at the design: its own box stages, so the PM within its speed limit
     t = r.nlp.truck
     ratio, _, w_pm = box_selection(t.pm, t.pm_displacement_m3, r.nlp.P[2], t.pm_gear_ratio)
-    assert np.all(w_pm <= __import__("hhv_nlp.models.pump_motor", fromlist=["max_speed"]).max_speed(
-        t.pm, t.pm_displacement_m3) + 1e-9)
+    assert np.all(w_pm <= max_speed(t.pm, t.pm_displacement_m3) + 1e-9)
     dp = solve_dp(t, cyc, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801, stroke_points=41))
     assert r.solution.total_cost == pytest.approx(dp.total_cost, rel=0.01)  # the short cycle's bound (benchmark.md)
 
