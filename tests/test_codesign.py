@@ -11,13 +11,8 @@ import pytest
 from hhv_nlp.cycles import MPH, two_launches_cycle
 from hhv_nlp.models.design import DESIGN_NAMES
 from hhv_nlp.models.powertrain import build_truck
-from hhv_nlp.ocp.performance import (
-    acceleration_nlp,
-    full_throttle_simulation,
-    gradeability_nlp,
-    smallest_scale_acceleration,
-    smallest_scale_gradeability,
-)
+from hhv_nlp.ocp.engine_sizing import smallest_scale_acceleration, smallest_scale_gradeability
+from hhv_nlp.ocp.performance import acceleration_nlp, full_throttle_simulation, gradeability_nlp
 
 INTERVALS = 15  # per phase, both sides of the comparison (the packaged 30 would double the test's time)
 

@@ -64,7 +64,7 @@ MPH_MPS = 0.44704
 def engine_scale_bound(truck, o: dict, bounds: tuple[float, float], quiet: bool) -> list[dict]:
     """Each Table 2 requirement's smallest engine scale within ``bounds`` (its own NLP), as constraint entries;
     the acceleration's with d s_min / d limit from the NLP's multiplier."""
-    from hhv_nlp.ocp.performance import smallest_scale_acceleration, smallest_scale_gradeability
+    from hhv_nlp.ocp.engine_sizing import smallest_scale_acceleration, smallest_scale_gradeability
 
     acc = smallest_scale_acceleration(truck, o["target_speed_mph"] * MPH_MPS, o["limit_s"], o["shift_time_s"],
                                       bounds, quiet=quiet)
