@@ -1,6 +1,7 @@
 """Rebuild every folder kept in ``results/`` from the problem files in ``problems/``.
 
-    python scripts/regenerate_results.py                      # everything: about 40 min on 2 cores (design study 27)
+    python scripts/regenerate_results.py                      # everything: about 2 h on 2 cores (the design
+                                                              # studies 27 + 19 min, the pipeline about 45)
     python scripts/regenerate_results.py --only dp_benchmark compare_dp_rules_conventional
     python scripts/regenerate_results.py --list               # the items and their commands
 
@@ -67,6 +68,7 @@ ITEMS: tuple[Item, ...] = (
     Item("improved_rules", ("solve", "problems/improved_rules.yaml", "--quiet"), ("extracted_rules",)),
     _solve("sequential_stage1"),
     Item("sequential_stage2", ("solve", "problems/sequential_stage2.yaml", "--quiet"), ("extracted_rules",)),
+    _solve("pipeline"),
     _compare("compare_dp_rules_conventional", "conventional", "baseline_rules", "dp_benchmark"),
     _compare("compare_dp_nlp_part", "dp_benchmark_part", "nlp_benchmark_part"),
     _compare("compare_dp_nlp", "dp_benchmark", "nlp_benchmark"),

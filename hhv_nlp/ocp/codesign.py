@@ -55,6 +55,7 @@ class CoDesignPass:
     benchmark_cost_g: float
     benchmark_fuel_g: float
     joint: JointSolve | None = None
+    joint_failures: list[str] = field(default_factory=list)  # IPOPT's status of each failed joint NLP from here
 
 
 @dataclass
@@ -150,6 +151,8 @@ def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: floa
             joint = joint_nlp(env, sol, lower, upper, quiet, trust=trust)
         except SolverFailure as exc:
             say(f"pass {k + 1}: joint NLP failed ({exc.status}); trust region {trust:g} -> {trust / 2:g}")
+            next(p for p in reversed(passes) if p.design == design).joint_failures.append(f"{exc.status} (trust "
+                                                                                         f"{trust:g})")
             trust /= 2
             if trust < TRUST_MIN:
                 break
