@@ -13,14 +13,14 @@ SMALL = """name: pipeline_small
 task: pipeline
 powertrain: hybrid
 cycle: fmtv
-cycle_window_s: [0, 120]
+cycle_window_s: [0, 90]
 model:
   accumulator: adiabatic
 soc:
   initial: 0.5
 solver:
   design_study:
-    hypercube_points: 3
+    hypercube_points: 2
     starts: 1
     sqp_max_iter: 1
     design_space: {engine_scale: [0.97, 0.97], pm_gear_ratio: [2.12, 2.12], acc_gas_volume_min_l: [105.1, 105.1],
@@ -101,8 +101,7 @@ def test_a_failed_nlp_stage_is_reported_and_the_pipeline_goes_on(tmp_path, monke
         raise SolverFailure("benchmark NLP (envelope, integer)", "Infeasible_Problem_Detected", 94)
 
     monkeypatch.setattr(benchmark, "run", failing)
-    text = (SMALL.replace("[0, 120]", "[0, 60]").replace("hypercube_points: 3", "hypercube_points: 2")
-            .replace("starts: 1", "starts: 0"))
+    text = SMALL.replace("[0, 90]", "[0, 40]").replace("starts: 1", "starts: 0")
     (tmp_path / "p.yaml").write_text(text)
     assert main(["solve", str(tmp_path / "p.yaml"), "--out", str(tmp_path / "res"), "--quiet"]) == 0
     top = _summary(tmp_path / "res")

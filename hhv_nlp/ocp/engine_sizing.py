@@ -18,13 +18,16 @@ from hhv_nlp.ocp.performance import (
     full_throttle_simulation,
 )
 
+REPLAN_SCALE = 0.005  # a scale found farther than this from the forward run's is solved again on its own run
+
 
 def smallest_scale_acceleration(truck: Truck, v_target: float, limit_s: float, shift_time_s: float,
                                 bounds: tuple[float, float], intervals: int = 30, quiet: bool = True) -> dict:
     """The smallest engine scale within ``bounds`` that takes the truck from rest to ``v_target`` [m/s] within
     ``limit_s``, engine only (the acceleration NLP with the scale as its variable and the time as a constraint;
     the final gear and the one below, as :func:`acceleration_nlp`). The phase structure is the forward run's at
-    the truck's own scale, then once more at the scale found (a scale far from the truck's may use other gears).
+    the truck's own scale, then once more at the scale found where that is more than REPLAN_SCALE away (a scale far
+    from the truck's may use other gears).
     Returns ``engine_scale``, the phase NLP's result at it and the forward runs' scales."""
     best, failure = None, None
     t = truck
@@ -44,7 +47,7 @@ def smallest_scale_acceleration(truck: Truck, v_target: float, limit_s: float, s
                 if best is None or r["engine_scale"] < best["engine_scale"]:
                     best = r
                 break
-        if best is None:
+        if best is None or abs(best["engine_scale"] - t.engine_scale) <= REPLAN_SCALE:
             break
         t = replace(truck, engine_scale=best["engine_scale"])
     if best is None:
