@@ -241,13 +241,14 @@ def cmd_compare(args) -> int:
 
 
 def cmd_extract_rules(args) -> int:
+    from hhv_nlp.control.improved_rules import PowerSplit
     from hhv_nlp.rules_from_result import extract_to_file
 
     out = Path(args.out)
     r = extract_to_file(Path(args.result), out, Path(args.problem) if args.problem else None,
                         calibrate=not args.no_calibrate, quiet=args.quiet)
     sm, sp, fit = r["shift_map"], r["power_split"], r["fit"]
-    charges = sp["soc_low"] > 0 or (sp["soc_high"] > 0 and sp["speed_limit_mps"] > 0)
+    charges = PowerSplit(**sp).may_charge
     charging = (f"engine charging below SOC {sp['soc_low']:g}, below {sp['soc_high']:g} under "
                 f"{sp['speed_limit_mps'] / 0.44704:.0f} mph" if charges else "no engine charging")
     print(f"rules fitted to {args.result}: {len(sm['upshift_speed_mps'])} upshift lines over "

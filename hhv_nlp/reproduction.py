@@ -128,7 +128,7 @@ def write_report(summary: dict, stages: dict, rules, path: Path, figures: list[s
         f"Fitted to the DP at the stage-1 design: gears reproduced in "
         f"{100 * rules.fit['gear_agreement_with_hysteresis']:.1f} % of its traction intervals in gear; "
         f"{rules.fit['mode_intervals']['charging']} engine-charging intervals in the DP, charging "
-        + ("allowed below SOC " + f"{sp.soc_low:g}" if sp.soc_low > 0 or (sp.soc_high > 0 and sp.speed_limit_mps > 0)
+        + ("allowed below SOC " + f"{sp.soc_low:g}" if sp.may_charge
            else "off") + f"; motor from {sp.motor_min_accel_mps2:.2f} m/s^2 (fitted "
         f"{rules.fit['motor_min_accel_fitted_mps2']:.2f}). At the stage-1 design, p_max "
         f"{stages['stage2'][0].summary['p_max_bar']:g} bar: baseline rules {s1['fuel_economy_mpg']:.3f} mpg (at 420 "

@@ -65,9 +65,8 @@ def check_rules_path(out: Path) -> None:
 def extract_to_file(result_dir: Path, out: Path, problem_file: Path | None = None, calibrate: bool = True,
                     quiet: bool = False) -> dict:
     """Fit, (calibrate,) and write the rules file and its figures; returns the rules as written (a dict)."""
-    from dataclasses import replace
 
-    from hhv_nlp.control.extraction import calibrate_motor_acceleration, extract_rules
+    from hhv_nlp.control.extraction import fitted_rules
     from hhv_nlp.control.improved_rules import rules_to_dict, write_rules
     from hhv_nlp.models.powertrain import build_truck
     from hhv_nlp.plots_rules import figure_modes, figure_shift_map
@@ -78,15 +77,9 @@ def extract_to_file(result_dir: Path, out: Path, problem_file: Path | None = Non
     source = {"result": str(result_dir), "problem_file": str(summary.get("problem_file", problem_file)),
               "problem_sha256": problem.file_hash, "controller": summary.get("controller", ""),
               "fuel_kg": summary.get("fuel_kg"), "design": summary["design"]}
-    rules, points = extract_rules(truck, problem.cycle, ts, source)
-    fit = dict(rules.fit, motor_min_accel_fitted_mps2=rules.split.motor_min_accel_mps2)
-    if calibrate:
-        fidelity = summary.get("accumulator_fidelity", problem.accumulator_fidelity)
-        soc0 = float(summary.get("soc_initial", problem.soc_initial))
-        rules, table = calibrate_motor_acceleration(truck, problem.cycle, rules, fidelity, soc0, quiet=quiet)
-        fit["calibration"] = {"accumulator_fidelity": fidelity, "soc_initial": soc0,
-                              "motor_min_accel_mps2_vs_charge_neutral_mpg": [list(t) for t in table]}
-    rules = replace(rules, fit=fit)
+    rules, points = fitted_rules(truck, problem.cycle, ts, source,
+                                 summary.get("accumulator_fidelity", problem.accumulator_fidelity),
+                                 float(summary.get("soc_initial", problem.soc_initial)), calibrate, quiet)
     stem = out.with_suffix("")
     figs = {Path(f"{stem}_shift_map.png"): lambda p: figure_shift_map(rules, points, p),
             Path(f"{stem}_modes.png"): lambda p: figure_modes(points, truck.engine, truck.engine_scale, p)}

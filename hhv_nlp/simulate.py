@@ -158,7 +158,9 @@ def simulate_hybrid(truck: Truck, cycle: Cycle, fidelity: str = "thermal", soc_i
     map_gears = T_charge = None
     if rules is not None:
         map_gears = rules.shift_map.gears(cycle.v_mean, demand_fraction(truck, T_req, c.w_prop), moving)
-        T_charge = charge_share(truck, cycle, map_gears, rules.split.engine_load_fraction)
+        # the charging rule's engine share; no work for rules that never charge (the request never asks then)
+        T_charge = (charge_share(truck, cycle, map_gears, rules.split.engine_load_fraction)
+                    if rules.split.may_charge else np.zeros(N))
     report_every = max(N // 10, 1)
     for k in range(N):
         p_a, p_r, dp = delta_p(truck, s)

@@ -208,3 +208,19 @@ def calibrate_motor_acceleration(truck: Truck, cycle, rules: ImprovedRules, fide
             print(f"  calibration {i + 1}/{len(trials)}: motor from {a:.2f} m/s^2: {mpg:.4f} mpg (charge-neutral)")
     best = max(out, key=lambda t: (round(t[1], 9), t[0] == fitted))
     return replace(rules, split=replace(rules.split, motor_min_accel_mps2=best[0])), out
+
+
+def fitted_rules(truck: Truck, cycle, ts, source: dict, fidelity: str, soc_initial: float, calibrate: bool = True,
+                 quiet: bool = True) -> tuple[ImprovedRules, dict]:
+    """:func:`extract_rules`, then (``calibrate``) :func:`calibrate_motor_acceleration` on the optimum's
+    accumulator model ``fidelity`` and initial SOC; the fitted motor threshold and the calibration table are kept
+    in the rules' ``fit``. Returns the rules and the points behind them (hhv-nlp extract-rules, the pipeline)."""
+    from dataclasses import replace
+
+    rules, points = extract_rules(truck, cycle, ts, source)
+    fit = dict(rules.fit, motor_min_accel_fitted_mps2=rules.split.motor_min_accel_mps2)
+    if calibrate:
+        rules, table = calibrate_motor_acceleration(truck, cycle, rules, fidelity, soc_initial, quiet=quiet)
+        fit["calibration"] = {"accumulator_fidelity": fidelity, "soc_initial": soc_initial,
+                              "motor_min_accel_mps2_vs_charge_neutral_mpg": [list(t) for t in table]}
+    return replace(rules, fit=fit), points

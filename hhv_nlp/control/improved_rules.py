@@ -82,6 +82,11 @@ class PowerSplit:
     engine_load_fraction: float = DEFAULT_LOAD_FRACTION
     motor_min_accel_mps2: float = 0.0
 
+    @property
+    def may_charge(self) -> bool:
+        """Whether :meth:`allowed` holds anywhere at SOC >= 0 and speed >= 0 (False: the engine never charges)."""
+        return self.soc_low > 0 or (self.soc_high > 0 and self.speed_limit_mps > 0)
+
     def allowed(self, soc, v):
         """True (array or scalar) where the engine may charge at SOC ``soc`` and vehicle speed ``v`` [m/s]."""
         soc, v = np.asarray(soc, float), np.asarray(v, float)

@@ -173,10 +173,9 @@ def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, tr
             c_out["mpg_per_unit"] = float(worth_s * acc["d_scale_d_limit"]) if binding else 0.0
         constraints.append(c_out)
     # checks of the optimum: Table 2 by the performance NLPs at it, the DP on the same model
-    t_truck = truck
-    sim = full_throttle_simulation(t_truck, o["target_speed_mph"] * MPH, 0.0, "adiabatic", o["shift_time_s"], False)
-    acc_t = acceleration_nlp(t_truck, o["target_speed_mph"] * MPH, 0.0, "adiabatic", o["shift_time_s"], False, sim)
-    grades = [gradeability_nlp(t_truck, float(np.arctan(g / 100.0)))["speed_mps"] / MPH for g in o["grades_percent"]]
+    sim = full_throttle_simulation(truck, o["target_speed_mph"] * MPH, 0.0, "adiabatic", o["shift_time_s"], False)
+    acc_t = acceleration_nlp(truck, o["target_speed_mph"] * MPH, 0.0, "adiabatic", o["shift_time_s"], False, sim)
+    grades = [gradeability_nlp(truck, float(np.arctan(g / 100.0)))["speed_mps"] / MPH for g in o["grades_percent"]]
     perf_check = {"time_0_target_s": float(acc_t["time_s"]), "grade_speeds_mph": grades,
                   "meets_table2": bool(acc_t["time_s"] <= o["limit_s"] + 1e-3 and all(
                       v >= m - 1e-3 for v, m in zip(grades, o["min_speeds_mph"], strict=True)))}
@@ -185,7 +184,7 @@ def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, tr
         from hhv_nlp.dp import DPOptions, solve_dp
 
         soc_f = problem.soc_final if problem.soc_final is not None else problem.soc_initial
-        dp = solve_dp(t_truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f,
+        dp = solve_dp(truck, problem.cycle, problem.accumulator_fidelity, problem.soc_initial, soc_f,
                       DPOptions(soc_points=o["dp_soc_points"], stroke_points=o["dp_stroke_points"]), quiet=True)
         diff = 100.0 * (r.solution.total_cost - dp.total_cost) / dp.total_cost
         checks["dp_at_optimum"] = {"dp_cost_g": float(dp.total_cost), "dp_fuel_g": float(dp.fuel_g.sum()),

@@ -63,7 +63,7 @@ def options(p: dict, design: dict, src: str, base, cycle) -> dict:
 
 
 def run(problem, quiet: bool = True):
-    from hhv_nlp.control.extraction import calibrate_motor_acceleration, extract_rules
+    from hhv_nlp.control.extraction import fitted_rules
     from hhv_nlp.models.powertrain import build_truck
     from hhv_nlp.ocp.ipopt import SolverFailure
     from hhv_nlp.reproduction import stage_figures, write_report
@@ -118,19 +118,10 @@ def run(problem, quiet: bool = True):
             if not quiet:
                 print(f"pipeline: nlp failed ({exc.status}); the pipeline goes on without it", flush=True)
 
-    def fit_rules():
-        rules, points = extract_rules(truck1, problem.cycle, res_dp.timeseries, {"result": "dp",
-                                                                                 "design": design1})
-        fit = dict(rules.fit, motor_min_accel_fitted_mps2=rules.split.motor_min_accel_mps2)
-        if o["calibrate_rules"]:
-            rules, table = calibrate_motor_acceleration(truck1, problem.cycle, rules, o["benchmark_accumulator"],
-                                                        o["benchmark_soc"], quiet=quiet)
-            fit["calibration"] = {"accumulator_fidelity": o["benchmark_accumulator"],
-                                  "soc_initial": o["benchmark_soc"],
-                                  "motor_min_accel_mps2_vs_charge_neutral_mpg": [list(t) for t in table]}
-        return replace(rules, fit=fit), points
-
-    rules, points = stage("rules", fit_rules)
+    rules, points = stage("rules", lambda: fitted_rules(truck1, problem.cycle, res_dp.timeseries,
+                                                        {"result": "dp", "design": design1},
+                                                        o["benchmark_accumulator"], o["benchmark_soc"],
+                                                        o["calibrate_rules"], quiet))
 
     def at_design(design: dict, controller: str, vehicle: dict | None = None) -> Results:
         truck = build_truck(vehicle or problem.vehicle, design)
