@@ -76,3 +76,28 @@ def figure_design_bounds(design: dict, lower, upper, s_min: float, path: Path) -
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def figure_tradeoff(tradeoff: dict, mpg_optimum: float, limit_s: float, p_max_bar: float, path: Path) -> None:
+    """The trade-off curves: optimal fuel economy against the 0-to-target time limit and against the pressure
+    limit, each with the optimum at the problem's limits marked."""
+    kinds = [(k, label, base) for k, label, base in (("limit_s", "0-to-target time limit [s]", limit_s),
+                                                      ("p_max_bar", "accumulator pressure limit [bar]", p_max_bar))
+             if tradeoff.get(k)]
+    fig, axes = plt.subplots(1, len(kinds), figsize=(4.6 * len(kinds), 3.6), squeeze=False)
+    for ax, (k, label, base) in zip(axes[0], kinds, strict=True):
+        ok = [p for p in tradeoff[k] if p.get("fuel_economy_mpg") is not None]
+        ax.plot([p["value"] for p in ok], [p["fuel_economy_mpg"] for p in ok], "o-", color="C0",
+                label="co-design re-solved")
+        ax.plot([base], [mpg_optimum], "s", color="C3", label="the optimum")
+        for p in tradeoff[k]:
+            if p.get("fuel_economy_mpg") is None:
+                ax.axvline(p["value"], color="0.6", ls=":", lw=1)
+        ax.set_xlabel(label)
+        ax.set_ylabel("fuel economy [mpg]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("co-design: optimal fuel economy against the limits (dotted: no solution)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -65,6 +65,8 @@ class CoDesignResult:
     nlp: object  # the EnvelopeNLP at the design
     passes: list[CoDesignPass] = field(default_factory=list)
     seconds: float = 0.0
+    polls: list = field(default_factory=list)  # the Poll of each poll step, in order
+    converged: bool = False  # the last poll, at the smallest step, around the design, saved nothing
 
 
 def joint_nlp(env, sol, lower: np.ndarray, upper: np.ndarray, quiet: bool = True, max_iter: int = 500,
@@ -125,58 +127,144 @@ def env_design_vector(env) -> np.ndarray:
 
 
 TRUST_START, TRUST_MAX, TRUST_MIN = 0.2, 0.5, 0.02  # the joint NLP's design move, in unit-cube coordinates
+POLL_STEPS_PERCENT = (8.0, 4.0, 2.0)  # the poll's moves, % of each variable's value; the last is the ±2 % check
+MAX_POLLS = 8
+
+
+@dataclass
+class Poll:
+    """One poll: the benchmark NLP at the best design with each free variable moved by ±``step_percent``
+    (:func:`~hhv_nlp.ocp.codesign_study.perturbed_designs`): (variable, signed move [%], value, cost [g] or None,
+    IPOPT's status) per move, and whether one saved more than ``tol_g``."""
+
+    design: dict
+    cost_g: float
+    step_percent: float
+    moves: list[tuple[str, float, float, float | None, str]]
+    improved: bool
+
+
+def serial_evaluate(build):
+    """The poll's evaluator in this process: the benchmark NLP at each design, (cost [g] or None, status,
+    solution or None) each."""
+    def evaluate(designs: list[dict]) -> list[tuple]:
+        out = []
+        for d in designs:
+            try:
+                sol = build(d).solve(quiet=True)
+            except SolverFailure as exc:
+                out.append((None, exc.status, None))
+                continue
+            out.append((float(sol.total_cost), sol.status, sol))
+        return out
+    return evaluate
 
 
 def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: float = 0.05,
-             quiet: bool = True) -> CoDesignResult:
+             quiet: bool = True, evaluate=None, poll_steps: tuple[float, ...] = POLL_STEPS_PERCENT,
+             max_polls: int = MAX_POLLS) -> CoDesignResult:
     """The co-design loop (module docstring) from design ``start``; ``build(design)`` returns the benchmark NLP
     (an :class:`~hhv_nlp.ocp.envelope.EnvelopeNLP`) at a design.
 
-    The joint NLP holds the best benchmark solution's integers and may move the design by at most ``trust`` in
-    unit-cube coordinates; the benchmark at its design is accepted when it saves fuel (the trust region grows by
-    half, to at most TRUST_MAX), else the trust region halves. The loop ends when the joint NLP saves less than
-    ``tol_g`` at the held integers (stationary), the trust region falls below TRUST_MIN, or after ``max_passes``
-    joint NLPs. Raises SolverFailure when the first benchmark solve fails."""
+    Two moves alternate, each accepted only when the benchmark at the new design saves more than ``tol_g``:
+
+    - the **search**: the joint NLP at the best benchmark solution's integers, the design within a trust region in
+      unit-cube coordinates (TRUST_START; grown by half on success to at most TRUST_MAX, halved on failure);
+    - the **poll**, once the search stalls (its saving at its own integers below ``tol_g``, or its trust region
+      below TRUST_MIN, or ``max_passes`` joint NLPs solved): the benchmark at every free variable moved by
+      ±``poll_steps[i]`` % (``evaluate(designs)``: (cost or None, status, solution or None) each; default in this
+      process). It sees the savings of other integers (a gear, a box stage), which the search holds. A poll that
+      saves restarts the search there; one that does not moves on to the next, smaller step.
+
+    The loop ends when the poll at the last (smallest) step saves nothing, the optimum's own check
+    (``converged``), or after ``max_polls`` polls. Raises SolverFailure when the first benchmark solve fails."""
     t0 = time.perf_counter()
     env = build(dict(start))
     sol = env.solve(quiet=quiet)
     best = (env, sol, dict(start))
     passes = [CoDesignPass(dict(start), float(sol.total_cost), float(np.sum(sol.fuel_g)))]
-    trust = TRUST_START
+    polls: list[Poll] = []
+    evaluate = evaluate or serial_evaluate(build)
+    trust, joints, step, searching = TRUST_START, 0, 0, True
     say = (lambda m: None) if quiet else (lambda m: print(f"  co-design: {m}", flush=True))
     say(f"benchmark at the start: {sol.total_cost:.3f} g")
-    for k in range(max_passes):
-        env, sol, design = best
-        try:
-            joint = joint_nlp(env, sol, lower, upper, quiet, trust=trust)
-        except SolverFailure as exc:
-            say(f"pass {k + 1}: joint NLP failed ({exc.status}); trust region {trust:g} -> {trust / 2:g}")
-            next(p for p in reversed(passes) if p.design == design).joint_failures.append(f"{exc.status} (trust "
-                                                                                         f"{trust:g})")
-            trust /= 2
-            if trust < TRUST_MIN:
-                break
-            continue
-        passes[-1].joint = joint
-        saving = sol.total_cost - joint.cost_g
-        say(f"pass {k + 1}: joint NLP {joint.cost_g:.3f} g at its integers ({joint.status}, {joint.iterations} "
-            f"iterations, trust {trust:g})")
-        if saving < tol_g:
+    while True:
+        if searching and joints < max_passes:
+            joints += 1
+            env, sol, design = best
+            searching, trust, accepted = _search(env, sol, design, build, lower, upper, trust, tol_g, passes, say,
+                                                 joints)
+            if accepted is not None:
+                best = accepted
+            if searching:
+                continue
+        if len(polls) >= max_polls:
             break
-        try:
-            env2 = build(joint.design)
-            sol2 = env2.solve(quiet=quiet)
-            cost2 = float(sol2.total_cost)
-        except SolverFailure:
-            sol2, cost2 = None, np.inf
-        passes.append(CoDesignPass(dict(joint.design), cost2, float(np.sum(sol2.fuel_g)) if sol2 else np.nan))
-        say(f"pass {k + 1}: benchmark at its design {cost2:.3f} g")
-        if cost2 < sol.total_cost - 1e-9:
-            best = (env2, sol2, dict(joint.design))
-            trust = min(1.5 * trust, TRUST_MAX)
+        env, sol, design = best
+        p, poll_solutions = poll(evaluate, design, float(sol.total_cost), lower, upper, poll_steps[step], tol_g,
+                                 say)
+        polls.append(p)
+        if p.improved:
+            k = int(np.argmin([np.inf if m[3] is None else m[3] for m in p.moves]))
+            d_new = _moved(design, p.moves[k])
+            sol_new = poll_solutions[k]
+            passes.append(CoDesignPass(d_new, float(sol_new.total_cost), float(np.sum(sol_new.fuel_g))))
+            best = (build(d_new), sol_new, d_new)
+            trust, searching = TRUST_START, True
+        elif step + 1 < len(poll_steps):
+            step += 1
         else:
-            trust /= 2
-            if trust < TRUST_MIN:
-                break
+            break
     env, sol, design = best
-    return CoDesignResult(design, sol, env, passes, time.perf_counter() - t0)
+    converged = bool(polls) and not polls[-1].improved and polls[-1].step_percent == poll_steps[-1] and (
+        polls[-1].design == design)
+    return CoDesignResult(design, sol, env, passes, time.perf_counter() - t0, polls, converged)
+
+
+def _search(env, sol, design, build, lower, upper, trust, tol_g, passes, say, k):
+    """One search move (:func:`codesign`): (whether to search on, the trust region, the accepted (env, solution,
+    design) or None)."""
+    try:
+        joint = joint_nlp(env, sol, lower, upper, True, trust=trust)
+    except SolverFailure as exc:
+        say(f"search {k}: joint NLP failed ({exc.status}); trust region {trust:g} -> {trust / 2:g}")
+        next(p for p in reversed(passes) if p.design == design).joint_failures.append(f"{exc.status} (trust "
+                                                                                     f"{trust:g})")
+        return trust / 2 >= TRUST_MIN, trust / 2, None
+    passes[-1].joint = joint
+    say(f"search {k}: joint NLP {joint.cost_g:.3f} g at its integers ({joint.status}, {joint.iterations} "
+        f"iterations, {joint.seconds:.0f} s, trust {trust:g})")
+    if sol.total_cost - joint.cost_g < tol_g:
+        return False, trust, None
+    try:
+        env2 = build(joint.design)
+        sol2 = env2.solve(quiet=True)
+        cost2 = float(sol2.total_cost)
+    except SolverFailure:
+        sol2, cost2 = None, np.inf
+    passes.append(CoDesignPass(dict(joint.design), cost2, float(np.sum(sol2.fuel_g)) if sol2 else np.nan))
+    say(f"search {k}: benchmark at its design {cost2:.3f} g")
+    if cost2 < sol.total_cost - tol_g:
+        return True, min(1.5 * trust, TRUST_MAX), (env2, sol2, dict(joint.design))
+    return trust / 2 >= TRUST_MIN, trust / 2, None
+
+
+def poll(evaluate, design, cost, lower, upper, step, tol_g, say):
+    """One poll (:class:`Poll`) and the benchmark solutions of its moves."""
+    from hhv_nlp.ocp.codesign_study import perturbed_designs
+
+    moves = perturbed_designs(design, lower, upper, step)
+    say(f"poll: the benchmark at {len(moves)} designs {step:g} % from the best ({cost:.3f} g)")
+    got = evaluate([d for _, _, d in moves])
+    entries = [(n, pct, d[n], c, st) for (n, pct, d), (c, st, _) in zip(moves, got, strict=True)]
+    costs = [np.inf if c is None else c for _, _, _, c, _ in entries]
+    improved = bool(costs) and min(costs) < cost - tol_g
+    if costs:
+        k = int(np.argmin(costs))
+        say(f"poll {step:g} %: best {entries[k][0]} {entries[k][1]:+.2f} %: {costs[k]:.3f} g"
+            + (" (accepted)" if improved else " (no saving)"))
+    return Poll(dict(design), cost, step, entries, improved), [g[2] for g in got]
+
+
+def _moved(design: dict, move: tuple) -> dict:
+    return dict(design, **{move[0]: move[2]})

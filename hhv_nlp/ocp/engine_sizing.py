@@ -27,7 +27,8 @@ def smallest_scale_acceleration(truck: Truck, v_target: float, limit_s: float, s
     ``limit_s``, engine only (the acceleration NLP with the scale as its variable and the time as a constraint;
     the final gear and the one below, as :func:`acceleration_nlp`). The phase structure is the forward run's at
     the truck's own scale, then once more at the scale found where that is more than REPLAN_SCALE away (a scale far
-    from the truck's may use other gears).
+    from the truck's may use other gears); where no scale meets the limit on the phases of the truck's own run,
+    those of the largest scale are tried.
     Returns ``engine_scale``, the phase NLP's result at it and the forward runs' scales."""
     best, failure = None, None
     t = truck
@@ -47,7 +48,12 @@ def smallest_scale_acceleration(truck: Truck, v_target: float, limit_s: float, s
                 if best is None or r["engine_scale"] < best["engine_scale"]:
                     best = r
                 break
-        if best is None or abs(best["engine_scale"] - t.engine_scale) <= REPLAN_SCALE:
+        if best is None:  # no scale on the phases of this run: those of the largest scale (a limit far off)
+            if t.engine_scale == bounds[1]:
+                break
+            t = replace(truck, engine_scale=bounds[1])
+            continue
+        if abs(best["engine_scale"] - t.engine_scale) <= REPLAN_SCALE:
             break
         t = replace(truck, engine_scale=best["engine_scale"])
     if best is None:

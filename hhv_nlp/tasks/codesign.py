@@ -6,6 +6,7 @@ re-solved at it and the DP on the same model."""
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -14,6 +15,7 @@ from hhv_nlp.models.design import DESIGN_NAMES
 from hhv_nlp.schema import Field, ProblemError, validate
 
 NAME = "codesign"
+PARALLEL = True  # its starts, checks and trade-off points run on an executor: solve --workers / --scheduler
 SPEC = {
     "design_space": Field("mapping", None),  # name: [lower, upper] in the name's units (default: Table 1)
     "start": Field("mapping", None),  # the first design (default: the problem's design)
@@ -28,6 +30,16 @@ SPEC = {
     "dp_soc_points": Field("int", 201, lo=3, hi=5001),
     "dp_stroke_points": Field("int", 41, lo=3, hi=1001),
     "dp_tolerance_percent": Field("number", 0.5, lo=0.0, hi=100.0),
+    "starts": Field("int", 1, lo=1, hi=1000),  # the start, then points of a maximin hypercube
+    "hypercube_candidates": Field("int", 200, lo=1, hi=100000),
+    "seed": Field("int", 1, lo=0),
+    "workers": Field("int", None, lo=1, hi=256),  # processes (default: the machine's CPUs; solve --workers)
+    "check_perturbation": Field("bool", True),  # the benchmark re-solved with each variable moved
+    "perturbation_percent": Field("number", 2.0, lo=0.01, hi=50.0),
+    "perturbation_tolerance_percent": Field("number", 0.1, lo=0.0, hi=100.0),
+    "tradeoff_limits_s": Field("numbers", [], lo=0.1),  # trade-off curve: the 0-to-target limits [s]
+    "tradeoff_p_max_bar": Field("numbers", [], lo=1.0),  # and the pressure limits [bar]
+    "tradeoff_max_passes": Field("int", 4, lo=1, hi=100),  # joint NLPs per trade-off point
 }
 FIDELITIES = ("isothermal", "adiabatic")  # the DP check's one-state models (the thermal DP is a research tool)
 
@@ -55,6 +67,7 @@ def options(p: dict, design: dict, src: str, base, cycle) -> dict:
                                f"{hi:g}], got {v!r}")
         start[k] = float(v)
     o["start"] = {n: float(start[n]) for n in DESIGN_NAMES}
+    o["workers"] = o["workers"] or os.cpu_count() or 1
     return o
 
 
@@ -84,26 +97,23 @@ def engine_scale_bound(truck, o: dict, bounds: tuple[float, float], quiet: bool)
 
 
 def run(problem, quiet: bool = True):
-    import copy
-
     from hhv_nlp.models.powertrain import build_truck
-    from hhv_nlp.ocp.codesign import codesign
-    from hhv_nlp.ocp.envelope import EnvelopeNLP
+    from hhv_nlp.ocp.codesign_study import CoDesignSetting, run_start, start_designs
     from hhv_nlp.ocp.ipopt import SolverFailure
     from hhv_nlp.ocp.pm_options import benchmark_options
     from hhv_nlp.ocp.power_management import benchmark_results
     from hhv_nlp.plots import hybrid_figures
+    from hhv_nlp.sequential.parallel import open_executor, run_all
 
     o = problem.solver
     t0 = time.perf_counter()
     soc_f = problem.soc_final if problem.soc_final is not None else problem.soc_initial
-    fidelity = problem.accumulator_fidelity
     lower = np.array([o["design_space"][n][0] for n in DESIGN_NAMES])
     upper = np.array([o["design_space"][n][1] for n in DESIGN_NAMES])
     i_s = DESIGN_NAMES.index("engine_scale")
     truck0 = build_truck(problem.vehicle, o["start"])
-    if not quiet:
-        print("  co-design: the smallest engine scale of each Table 2 requirement (their NLPs)", flush=True)
+    say = (lambda m: None) if quiet else (lambda m: print(f"  co-design: {m}", flush=True))
+    say("the smallest engine scale of each Table 2 requirement (their NLPs)")
     perf = engine_scale_bound(truck0, o, (0.5, max(1.5, upper[i_s])), quiet)
     s_min = max(c["smallest_engine_scale"] for c in perf)
     if s_min > upper[i_s]:
@@ -112,37 +122,113 @@ def run(problem, quiet: bool = True):
                             solver="co-design")
     lower_eff = lower.copy()
     lower_eff[i_s] = max(lower[i_s], s_min)
-    start = dict(o["start"])
-    start["engine_scale"] = float(np.clip(start["engine_scale"], lower_eff[i_s], upper[i_s]))
+    first = dict(o["start"])
+    first["engine_scale"] = float(np.clip(first["engine_scale"], lower_eff[i_s], upper[i_s]))
     t_perf = time.perf_counter() - t0
-    opts = benchmark_options("envelope")
+    setting = CoDesignSetting(problem.vehicle, problem.cycle, problem.accumulator_fidelity, problem.soc_initial,
+                              soc_f)
+    starts = start_designs(first, o["starts"], lower_eff, upper, o["hypercube_candidates"], o["seed"])
+    workers = min(o["workers"], max(len(starts), 2 * len(DESIGN_NAMES)))  # the starts, or one start's poll
+    # the scheduler is the command line's (--scheduler), or a Dask client or cluster object a caller sets
+    with open_executor(workers, o.get("scheduler")) as (executor, where):
+        t1 = time.perf_counter()
+        if len(starts) > 1:
+            say(f"{len(starts)} starts (the first, then a maximin hypercube) on {where}")
+        if len(starts) == 1:  # one start in this process, showing its progress; its polls on the executor
+            runs = [run_start(setting, starts[0], lower_eff, upper, o["max_passes"], o["tol_g"], quiet,
+                              o["perturbation_percent"], executor)]
+        else:  # each start on a worker, its polls there in turn
+            runs = run_all(run_start, [(setting, d, lower_eff, upper, o["max_passes"], o["tol_g"], True,
+                                        o["perturbation_percent"]) for d in starts], executor,
+                           lambda k, n, run: say(f"start {k}/{n} done: " + _run_line(run)))
+        t_starts = time.perf_counter() - t1
+        ok = [run for run in runs if run["result"] is not None]
+        if not ok:
+            raise SolverFailure(f"co-design {problem.name}: the benchmark NLP failed at every start (IPOPT: "
+                                + ", ".join(sorted({run["status"] for run in runs})) + ")", runs[0]["status"],
+                                solver="co-design")
+        r = min((run["result"] for run in ok), key=lambda x: x.solution.total_cost)
+        truck = setting.truck(r.design)
+        opts = benchmark_options("envelope")
+        res = benchmark_results(truck, problem.cycle, r.solution, problem.accumulator_fidelity, problem.name, opts,
+                                soc_f)
+        s = res.summary
+        summary = _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, truck, t_perf)
+        summary["starts"] = [_start_entry(run, truck) for run in runs]
+        summary["starts_seconds"] = t_starts
+        summary["workers"] = where
+        from hhv_nlp.tasks.codesign_checks import implementable, perturbation_check, tradeoff
 
-    def build(d: dict):
-        return EnvelopeNLP(build_truck(copy.deepcopy(problem.vehicle), d), problem.cycle, fidelity,
-                           problem.soc_initial, soc_f, opts)
-
-    r = codesign(build, start, lower_eff, upper, o["max_passes"], o["tol_g"], quiet)
-    truck = r.nlp.truck
-    res = benchmark_results(truck, problem.cycle, r.solution, fidelity, problem.name, opts, soc_f)
-    s = res.summary
-    summary = _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, truck, t_perf, quiet)
+        summary["implementable"] = implementable(problem, truck)
+        if o["check_perturbation"]:
+            summary["checks"]["perturbation"] = perturbation_check(setting, r, lower_eff, upper, o, executor, say)
+        summary["tradeoff"] = tradeoff(setting, r, perf, lower_eff, upper, o, truck, executor, say)
+    summary["paragraph"] += _more_lines(summary)
     s.update(summary)
     s["solver"] = {"name": "co-design (envelope benchmark NLP and joint NLP)", "status": "ok",
                    "iterations": int(sum(p.joint.iterations for p in r.passes if p.joint)), "build_seconds": 0.0,
                    "solve_seconds": time.perf_counter() - t0}
 
     def figs(result, folder):
-        from hhv_nlp.plots_design import figure_design_bounds
+        from hhv_nlp.plots_design import figure_design_bounds, figure_tradeoff
 
         names = hybrid_figures(result, folder, truck.engine, truck.engine_scale)
         figure_design_bounds(s["design"], lower, upper, s_min, folder / "design.png")
-        return names + ["design.png"]
+        names.append("design.png")
+        if any(s["tradeoff"].values()):
+            figure_tradeoff(s["tradeoff"], s["fuel_economy_mpg"], o["limit_s"], problem.vehicle["accumulator"][
+                "max_pressure_bar"], folder / "tradeoff.png")
+            names.append("tradeoff.png")
+        return names
 
     res.task = NAME
     return res, figs
 
 
-def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, truck, t_perf, quiet) -> dict:
+def _run_line(run: dict) -> str:
+    r = run["result"]
+    if r is None:
+        return f"benchmark at the start failed ({run['status']})"
+    return (f"{r.passes[0].benchmark_cost_g:.2f} g -> {r.solution.total_cost:.2f} g in {len(r.passes)} benchmark "
+            f"solves, {run['seconds']:.0f} s")
+
+
+def _start_entry(run: dict, truck) -> dict:
+    """One start of summary.json's ``starts``: the start, its optimum, fuel, iterations and status."""
+    r = run["result"]
+    if r is None:
+        return {"start": run["start"], "optimum": None, "fuel_g": None, "cost_g": None, "iterations": 0,
+                "status": run["status"], "seconds": run["seconds"]}
+    return {"start": run["start"], "optimum": dict(r.design), "fuel_g": float(np.sum(r.solution.fuel_g)),
+            "cost_g": float(r.solution.total_cost), "start_cost_g": r.passes[0].benchmark_cost_g,
+            "iterations": int(sum(p.joint.iterations for p in r.passes if p.joint)),
+            "benchmark_solves": len(r.passes), "status": "ok", "seconds": run["seconds"]}
+
+
+def _more_lines(summary: dict) -> str:
+    """The paragraph's lines of the starts, the implementable controllers, the ±2 % check and the trade-off."""
+    lines = []
+    st = summary["starts"]
+    if len(st) > 1:
+        ok = [e for e in st if e["status"] == "ok"]
+        lines.append(f"{len(st)} starts ({len(ok)} ok), best {min(e['cost_g'] for e in ok):.2f} g, worst "
+                     f"{max(e['cost_g'] for e in ok):.2f} g, {summary['starts_seconds']:.0f} s on "
+                     f"{summary['workers']}")
+    for name, v in summary["implementable"].items():
+        lines.append(f"the design under {name}: {v['charge_neutral_mpg']:.3f} mpg (charge-neutral)")
+    c = summary["checks"].get("perturbation")
+    if c:
+        lines.append(f"±{c['percent']:g} % of each variable: least {c['least_difference_percent']:+.3f} % "
+                     + ("(none lower beyond " if c["holds"] else "(LOWER beyond ") + f"{c['tolerance_percent']:g} %)")
+    for kind, pts in summary["tradeoff"].items():
+        if pts:
+            lines.append(f"trade-off {kind}: " + ", ".join(
+                f"{p['value']:g}: " + (f"{p['fuel_economy_mpg']:.3f} mpg" if p.get("cost_g") is not None
+                                       else p["status"]) for p in pts))
+    return "".join("\n  " + m for m in lines)
+
+
+def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, truck, t_perf) -> dict:
     """The co-design's figures: design, passes, constraints with their worth in mpg per unit, checks."""
     from hhv_nlp.cycles import MPH
     from hhv_nlp.ocp.performance import acceleration_nlp, full_throttle_simulation, gradeability_nlp
@@ -196,8 +282,10 @@ def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, tr
              f"optimum: {r.solution.total_cost:.2f} g, {mpg:.3f} mpg at " + _fmt(design),
              f"engine scale at least {s_min:.4f} (" + ", ".join(f"{c['name']} {c['smallest_engine_scale']:.4f}"
                                                               for c in perf) + ")",
-             f"{len(r.passes)} benchmark solves, {sum(1 for p in r.passes if p.joint)} joint NLPs, "
-             f"{r.seconds:.0f} s (+ {t_perf:.0f} s for the engine-scale bound)",
+             f"{len(r.passes)} benchmark solves on the way, {sum(1 for p in r.passes if p.joint)} joint NLPs, "
+             f"{len(r.polls)} polls ({sum(len(q.moves) for q in r.polls)} benchmark solves), "
+             + ("converged" if r.converged else "NOT converged (a limit of passes or polls)")
+             + f", {r.seconds:.0f} s (+ {t_perf:.0f} s for the engine-scale bound)",
              f"Table 2 at the optimum: {perf_check['time_0_target_s']:.3f} s, "
              + ", ".join(f"{v:.2f} mph" for v in grades) + (" (met)" if perf_check["meets_table2"] else " (NOT met)")]
     if "dp_at_optimum" in checks:
@@ -214,10 +302,22 @@ def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, tr
                     "joint_status": p.joint.status if p.joint else None,
                     "joint_iterations": p.joint.iterations if p.joint else None,
                     "joint_failures": p.joint_failures} for p in r.passes],
+        "polls": [{"step_percent": q.step_percent, "cost_g": q.cost_g, "improved": q.improved,
+                   "best_move": _best_move(q)} for q in r.polls],
+        "converged": r.converged,
+        "benchmark_solves": len(r.passes) + sum(len(q.moves) for q in r.polls),
         "constraints": constraints,
         "checks": checks,
         "paragraph": f"{problem.name}: co-design over cycle '{problem.cycle.name}'\n  " + "\n  ".join(lines),
     }
+
+
+def _best_move(q) -> dict | None:
+    solved = [m for m in q.moves if m[3] is not None]
+    if not solved:
+        return None
+    n, pct, v, c, _ = min(solved, key=lambda m: m[3])
+    return {"variable": n, "move_percent": pct, "value": v, "cost_g": c}
 
 
 def _fmt(d: dict) -> str:
