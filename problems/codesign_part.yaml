@@ -1,6 +1,7 @@
 # The simultaneous co-design (task codesign, docs/codesign.md) on the first 300 s of the duty cycle: the six Table 1
 # variables and the power management in the envelope method's NLP, the engine scale bounded below by the Table 2
-# requirements' own NLPs, from the Table 3 start-#1 design; checked by the performance NLPs and the DP at the optimum.
+# requirements' own NLPs, from the Table 3 start-#1 design; checked by the performance NLPs, the DP and ±2 % re-solves
+# at the optimum; trade-off curves against the 0-45 mph limit and the pressure limit by re-solves from the optimum.
 name: codesign_part
 task: codesign
 powertrain: hybrid
@@ -18,3 +19,6 @@ model:
 soc:
   initial: 0.5
   final: 0.5
+solver:
+  tradeoff_limits_s: [20, 28]
+  tradeoff_p_max_bar: [300, 360]

@@ -2,7 +2,6 @@
 of) its own NLP, and the co-design loop on a short cycle against the benchmark at its start and the DP at its
 optimum."""
 
-import copy
 from dataclasses import replace
 
 import numpy as np
@@ -10,7 +9,6 @@ import pytest
 
 from hhv_nlp.cycles import MPH, two_launches_cycle
 from hhv_nlp.models.design import DESIGN_NAMES
-from hhv_nlp.models.powertrain import build_truck
 from hhv_nlp.ocp.engine_sizing import smallest_scale_acceleration, smallest_scale_gradeability
 from hhv_nlp.ocp.performance import acceleration_nlp, full_throttle_simulation, gradeability_nlp
 
@@ -45,40 +43,76 @@ def test_smallest_scale_on_a_grade_holds_the_speed_just_so(hybrid_truck, grade, 
     assert below < v_min - 0.1
 
 
+def test_poll_moves_each_free_variable_within_its_bounds():
+    from hhv_nlp.ocp.codesign_study import perturbed_designs
+
+    d = {"engine_scale": 0.941, "pm_displacement_l": 0.3, "pm_gear_ratio": 1.52, "acc_fluid_volume_l": 112.5,
+         "acc_gas_volume_min_l": 80.0, "acc_gas_mass_kg": 20.0}
+    lo = np.array([0.941, 0.125, 1.5, 10.0, 62.0, 10.5])
+    hi = np.array([1.1, 0.5, 3.0, 112.5, 112.5, 31.5])
+    lo[DESIGN_NAMES.index("acc_gas_mass_kg")] = hi[DESIGN_NAMES.index("acc_gas_mass_kg")] = 20.0  # held
+    moves = {(n, round(p, 6)): m for n, p, m in perturbed_designs(d, lo, hi, 2.0)}
+    # s and V_f on a bound move inwards only; g's downward move is cut short by its bound (1.52 -> 1.5);
+    # the held gas mass does not move
+    assert set(moves) == {("engine_scale", 2.0), ("pm_displacement_l", -2.0), ("pm_displacement_l", 2.0),
+                          ("pm_gear_ratio", round(100 * (1.5 - 1.52) / 1.52, 6)), ("pm_gear_ratio", 2.0),
+                          ("acc_fluid_volume_l", -2.0), ("acc_gas_volume_min_l", -2.0),
+                          ("acc_gas_volume_min_l", 2.0)}
+    for (n, _), m in moves.items():
+        assert all(m[k] == d[k] for k in DESIGN_NAMES if k != n)  # one variable at a time
+
+
+def test_starts_are_the_start_then_a_latin_hypercube_over_the_free_variables():
+    from hhv_nlp.ocp.codesign_study import start_designs
+
+    d0 = {n: 1.0 for n in DESIGN_NAMES}
+    lo, hi = np.zeros(6), np.full(6, 2.0)
+    lo[0] = hi[0] = 1.0  # held
+    starts = start_designs(d0, 5, lo, hi, 50, 3)
+    assert starts[0] == d0 and len(starts) == 5
+    x = np.array([[s[n] for n in DESIGN_NAMES] for s in starts[1:]])
+    assert np.all(x[:, 0] == 1.0)
+    for j in range(1, 6):  # one point in each quarter of every free variable's range
+        assert sorted(np.floor(x[:, j] / 0.5).astype(int)) == [0, 1, 2, 3]
+
+
 @pytest.fixture(scope="module")
-def launch_codesign(fmtv_vehicle):
-    """The co-design on the two-launch cycle, adiabatic, SOC 0.3 -> 0.3, the engine scale held (the cycle says
-    nothing of performance) and the other five variables free within Table 1."""
+def launch_setting(fmtv_vehicle):
+    """The two-launch cycle, adiabatic, SOC 0.3 -> 0.3 (the cycle says nothing of performance, so the engine scale
+    is held where the tests free the others)."""
+    from hhv_nlp.ocp.codesign_study import CoDesignSetting
+
+    return CoDesignSetting(fmtv_vehicle, two_launches_cycle(), "adiabatic", 0.3, 0.3)
+
+
+@pytest.mark.slow  # nine joint NLPs on the two-launch cycle
+def test_bound_multipliers_are_the_slopes_of_the_re_solved_optimum(launch_setting, fmtv_vehicle):
+    """Each active design bound's multiplier of the joint NLP against the central difference of its optimal cost
+    with that bound moved by 1 % of the variable's range either way (the joint NLP re-solved), within 10 %."""
     from hhv_nlp.models.design import DESIGN_BOUNDS
-    from hhv_nlp.ocp.codesign import codesign
-    from hhv_nlp.ocp.envelope import EnvelopeNLP
-    from hhv_nlp.ocp.pm_options import benchmark_options
+    from hhv_nlp.ocp.codesign import joint_nlp
 
-    cyc = two_launches_cycle()
     d0 = dict(fmtv_vehicle["design"])
-
-    def build(d):
-        return EnvelopeNLP(build_truck(copy.deepcopy(fmtv_vehicle), d), cyc, "adiabatic", 0.3, 0.3,
-                           benchmark_options("envelope"))
-
+    env = launch_setting.build(d0)
+    sol = env.solve()
     lo = np.array([DESIGN_BOUNDS[n][0] for n in DESIGN_NAMES])
     hi = np.array([DESIGN_BOUNDS[n][1] for n in DESIGN_NAMES])
     i_s = DESIGN_NAMES.index("engine_scale")
     lo[i_s] = hi[i_s] = d0["engine_scale"]
-    return codesign(build, d0, lo, hi, max_passes=2), lo, hi, cyc, build
-
-
-@pytest.mark.slow
-def test_codesign_saves_fuel_within_its_bounds_and_the_dp_agrees(launch_codesign, fmtv_vehicle):
-    from hhv_nlp.dp import DPOptions, solve_dp
-
-    r, lo, hi, cyc, _ = launch_codesign
-    start = r.passes[0].benchmark_cost_g
-    assert r.solution.total_cost < start - 1.0  # the two-launch cycle's start is far from its optimum
-    assert all(p.joint is not None for p in r.passes[:-1])  # every accepted design came from a joint NLP
-    x = np.array([r.design[n] for n in DESIGN_NAMES])
-    assert np.all(x >= lo - 1e-7) and np.all(x <= hi + 1e-7)
-    t = r.nlp.truck  # the answer is a benchmark solution at the design, on that design's truck
-    assert t.pm_displacement_m3 * 1e3 == pytest.approx(r.design["pm_displacement_l"], rel=1e-12)
-    dp = solve_dp(t, cyc, "adiabatic", 0.3, 0.3, DPOptions(soc_points=801, stroke_points=41))
-    assert r.solution.total_cost == pytest.approx(dp.total_cost, rel=0.01)  # the short cycle's bound (benchmark.md)
+    j = joint_nlp(env, sol, lo, hi, trust=1.0)
+    active = []
+    for k, n in enumerate(DESIGN_NAMES):
+        for side, b in (("lower", lo), ("upper", hi)):
+            if lo[k] < hi[k] and abs(j.design[n] - b[k]) <= 1e-6 * max(1.0, b[k]):
+                active.append((k, n, side))
+    assert len(active) >= 3  # the two-launch optimum sits on several bounds
+    for k, n, side in active:
+        h = 0.01 * (hi[k] - lo[k])
+        cost = []
+        for sign in (-1.0, 1.0):
+            lo2, hi2 = lo.copy(), hi.copy()
+            (lo2 if side == "lower" else hi2)[k] += sign * h
+            cost.append(joint_nlp(env, sol, lo2, hi2, trust=1.0).cost_g)
+        slope = (cost[1] - cost[0]) / (2 * h)
+        assert abs(slope) > 1e-3, n  # a bound that matters
+        assert j.bound_multipliers[n] == pytest.approx(slope, rel=0.1), n

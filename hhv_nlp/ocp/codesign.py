@@ -37,8 +37,8 @@ SPEED_SCALE = 100.0  # rad/s per unit of the speed-limit rows
 @dataclass
 class JointSolve:
     """One joint NLP: the design it found, its cost [g] at the held integers, IPOPT's status and iterations, the
-    multipliers of the design's bounds per unit of each variable [g per unit] (positive: raising the bound saves
-    fuel) and those of the speed-limit rows."""
+    multiplier of each design variable's active bound as d cost / d bound [g per unit of the variable] (negative:
+    raising that bound saves fuel; 0 where no bound is active) and whether a speed-limit row is active."""
 
     design: dict
     cost_g: float
@@ -110,8 +110,8 @@ def joint_nlp(env, sol, lower: np.ndarray, upper: np.ndarray, quiet: bool = True
     uo = np.clip(xs[len(lbx):], lbu, ubu)  # IPOPT relaxes bounds by about 1e-8: the design stays within them
     design = {n: float(v) for n, v in zip(DESIGN_NAMES, lower + span * uo, strict=True)}
     lam_u = np.asarray(res.sol["lam_x"]).ravel()[len(lbx):]
-    # IPOPT's bound multiplier: d cost / d (active bound) in unit coordinates; per unit of the variable, and
-    # signed so that a positive value means raising that variable's active bound would save fuel
+    # IPOPT's bound multiplier is -d cost / d (active bound) in unit coordinates (CasADi's sign: positive on an
+    # upper bound, negative on a lower); per unit of the variable, d cost / d bound
     per_unit = np.where(span > 0, -lam_u / np.where(span > 0, span, 1.0), 0.0)
     lam_g = np.asarray(res.sol["lam_g"]).ravel()
     return JointSolve(design, float(res.sol["f"]), res.status, int(res.stats.get("iter_count", 0)),
