@@ -69,6 +69,7 @@ ITEMS: tuple[Item, ...] = (
     _solve("sequential_stage1"),
     Item("sequential_stage2", ("solve", "problems/sequential_stage2.yaml", "--quiet"), ("extracted_rules",)),
     _solve("pipeline"),
+    _solve("codesign_part"),
     _compare("compare_dp_rules_conventional", "conventional", "baseline_rules", "dp_benchmark"),
     _compare("compare_dp_nlp_part", "dp_benchmark_part", "nlp_benchmark_part"),
     _compare("compare_dp_nlp", "dp_benchmark", "nlp_benchmark"),

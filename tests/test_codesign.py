@@ -2,6 +2,7 @@
 of) its own NLP, and the co-design loop on a short cycle against the benchmark at its start and the DP at its
 optimum."""
 
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -116,3 +117,50 @@ def test_bound_multipliers_are_the_slopes_of_the_re_solved_optimum(launch_settin
         slope = (cost[1] - cost[0]) / (2 * h)
         assert abs(slope) > 1e-3, n  # a bound that matters
         assert j.bound_multipliers[n] == pytest.approx(slope, rel=0.1), n
+
+
+@pytest.mark.slow  # one co-design loop and a 6-point grid of benchmark NLPs on the two-launch cycle
+def test_codesign_finds_the_grid_search_optimum_of_one_variable(launch_setting, fmtv_vehicle):
+    """The gas mass free, the others held at the Table 3 design: the loop from the Table 3 design ends at the best
+    point of a grid of benchmark solves over the Table 1 range (within the grid's resolution), converged (its
+    last poll at ±2 % saves nothing), and the DP at its design agrees to the short cycle's 1 % (benchmark.md).
+    benchmarks/codesign_grid.py runs the same for the other variables (docs/codesign.md)."""
+    from hhv_nlp.dp import DPOptions, solve_dp
+    from hhv_nlp.models.design import DESIGN_BOUNDS
+    from hhv_nlp.ocp.codesign import codesign
+
+    name = "acc_gas_mass_kg"
+    d0 = dict(fmtv_vehicle["design"])
+    i = DESIGN_NAMES.index(name)
+    lo = np.array([d0[n] for n in DESIGN_NAMES])
+    hi = lo.copy()
+    lo[i], hi[i] = DESIGN_BOUNDS[name][0], DESIGN_BOUNDS[name][1]
+    r = codesign(launch_setting.build, d0, lo, hi)
+    grid = np.linspace(lo[i], hi[i], 6)
+    costs = [launch_setting.build(dict(d0, **{name: float(v)})).solve().total_cost for v in grid]
+    k = int(np.argmin(costs))
+    assert r.converged
+    assert r.passes[0].benchmark_cost_g - r.solution.total_cost > 1.0  # it moved
+    assert abs(r.design[name] - grid[k]) <= grid[1] - grid[0]
+    assert r.solution.total_cost <= costs[k] * (1 + 1e-3)
+    dp = solve_dp(launch_setting.truck(r.design), launch_setting.cycle, "adiabatic", 0.3, 0.3,
+                  DPOptions(soc_points=401, stroke_points=41))
+    assert r.solution.total_cost == pytest.approx(dp.total_cost, rel=0.01)
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("starts", "0", "key 'solver.starts'"),
+    ("tradeoff_p_max_bar", "[0.5]", "key 'solver.tradeoff_p_max_bar[0]': expected a number >= 1"),
+    ("perturbation_percent", "0", "key 'solver.perturbation_percent'"),
+    ("start", "{pm_displacement_l: 0.9}", "key 'solver.start.pm_displacement_l': expected a number in the design "
+                                          "space [0.125, 0.5]"),
+])
+def test_bad_codesign_options_are_refused_with_the_key(tmp_path, key, value, expected):
+    from hhv_nlp.problem import load_problem
+    from hhv_nlp.schema import ProblemError
+
+    p = tmp_path / "p.yaml"
+    p.write_text(f"name: p\ntask: codesign\npowertrain: hybrid\ncycle: fmtv\nmodel: {{accumulator: adiabatic}}\n"
+                 f"solver:\n  {key}: {value}\n")
+    with pytest.raises(ProblemError, match=re.escape(expected)):
+        load_problem(p)

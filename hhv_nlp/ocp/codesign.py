@@ -135,7 +135,7 @@ MAX_POLLS = 8
 class Poll:
     """One poll: the benchmark NLP at the best design with each free variable moved by ±``step_percent``
     (:func:`~hhv_nlp.ocp.codesign_study.perturbed_designs`): (variable, signed move [%], value, cost [g] or None,
-    IPOPT's status) per move, and whether one saved more than ``tol_g``."""
+    IPOPT's status) per move, and whether one saved enough to be taken (:func:`codesign`)."""
 
     design: dict
     cost_g: float
@@ -162,7 +162,7 @@ def serial_evaluate(build):
 
 def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: float = 0.05,
              quiet: bool = True, evaluate=None, poll_steps: tuple[float, ...] = POLL_STEPS_PERCENT,
-             max_polls: int = MAX_POLLS) -> CoDesignResult:
+             max_polls: int = MAX_POLLS, poll_tolerance_percent: float = 0.1) -> CoDesignResult:
     """The co-design loop (module docstring) from design ``start``; ``build(design)`` returns the benchmark NLP
     (an :class:`~hhv_nlp.ocp.envelope.EnvelopeNLP`) at a design.
 
@@ -173,8 +173,10 @@ def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: floa
     - the **poll**, once the search stalls (its saving at its own integers below ``tol_g``, or its trust region
       below TRUST_MIN, or ``max_passes`` joint NLPs solved): the benchmark at every free variable moved by
       ±``poll_steps[i]`` % (``evaluate(designs)``: (cost or None, status, solution or None) each; default in this
-      process). It sees the savings of other integers (a gear, a box stage), which the search holds. A poll that
-      saves restarts the search there; one that does not moves on to the next, smaller step.
+      process). It sees the savings of other integers (a gear, a box stage), which the search holds. A poll
+      whose best move saves more than ``poll_tolerance_percent`` of the cost (the benchmark's resolution: smaller
+      differences between neighbouring designs are its integer heuristic's noise) restarts the search there; one
+      that does not moves on to the next, smaller step.
 
     The loop ends when the poll at the last (smallest) step saves nothing, the optimum's own check
     (``converged``), or after ``max_polls`` polls. Raises SolverFailure when the first benchmark solve fails."""
@@ -201,8 +203,8 @@ def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: floa
         if len(polls) >= max_polls:
             break
         env, sol, design = best
-        p, poll_solutions = poll(evaluate, design, float(sol.total_cost), lower, upper, poll_steps[step], tol_g,
-                                 say)
+        p, poll_solutions = poll(evaluate, design, float(sol.total_cost), lower, upper, poll_steps[step],
+                                 max(tol_g, 1e-2 * poll_tolerance_percent * float(sol.total_cost)), say)
         polls.append(p)
         if p.improved:
             k = int(np.argmin([np.inf if m[3] is None else m[3] for m in p.moves]))
@@ -249,8 +251,9 @@ def _search(env, sol, design, build, lower, upper, trust, tol_g, passes, say, k)
     return trust / 2 >= TRUST_MIN, trust / 2, None
 
 
-def poll(evaluate, design, cost, lower, upper, step, tol_g, say):
-    """One poll (:class:`Poll`) and the benchmark solutions of its moves."""
+def poll(evaluate, design, cost, lower, upper, step, saving_g, say):
+    """One poll (:class:`Poll`) and the benchmark solutions of its moves; it improves where a move saves more
+    than ``saving_g``."""
     from hhv_nlp.ocp.codesign_study import perturbed_designs
 
     moves = perturbed_designs(design, lower, upper, step)
@@ -258,7 +261,7 @@ def poll(evaluate, design, cost, lower, upper, step, tol_g, say):
     got = evaluate([d for _, _, d in moves])
     entries = [(n, pct, d[n], c, st) for (n, pct, d), (c, st, _) in zip(moves, got, strict=True)]
     costs = [np.inf if c is None else c for _, _, _, c, _ in entries]
-    improved = bool(costs) and min(costs) < cost - tol_g
+    improved = bool(costs) and min(costs) < cost - saving_g
     if costs:
         k = int(np.argmin(costs))
         say(f"poll {step:g} %: best {entries[k][0]} {entries[k][1]:+.2f} %: {costs[k]:.3f} g"

@@ -50,9 +50,11 @@ class CoDesignSetting:
 
 
 def run_start(setting: CoDesignSetting, start: dict, lower, upper, max_passes: int, tol_g: float,
-              quiet: bool = True, poll_percent: float = 2.0, executor=None) -> dict:
+              quiet: bool = True, poll_percent: float = 2.0, executor=None, poll_tolerance_percent: float = 0.1
+              ) -> dict:
     """The co-design loop (:func:`hhv_nlp.ocp.codesign.codesign`) from ``start``, its polls at 4, 2 and 1 times
-    ``poll_percent`` (on ``executor`` where given, else in this process): ``{"start", "status", "result",
+    ``poll_percent`` (on ``executor`` where given, else in this process), taking a move that saves more than
+    ``poll_tolerance_percent``: ``{"start", "status", "result",
     "seconds"}``, the result without its NLP (``result.nlp`` None: CasADi functions stay where they were built);
     status ``ok``, or IPOPT's status when the benchmark at the start failed (result None)."""
     from hhv_nlp.ocp.codesign import codesign
@@ -61,7 +63,8 @@ def run_start(setting: CoDesignSetting, start: dict, lower, upper, max_passes: i
     try:
         r = codesign(setting.build, dict(start), np.asarray(lower, float), np.asarray(upper, float), max_passes,
                      tol_g, quiet, evaluate=None if executor is None else executor_evaluate(setting, executor),
-                     poll_steps=(4 * poll_percent, 2 * poll_percent, poll_percent))
+                     poll_steps=(4 * poll_percent, 2 * poll_percent, poll_percent),
+                     poll_tolerance_percent=poll_tolerance_percent)
     except SolverFailure as exc:
         return {"start": dict(start), "status": exc.status, "result": None, "seconds": time.perf_counter() - t0}
     r.nlp = None
@@ -125,7 +128,7 @@ def perturbed_designs(design: dict, lower, upper, percent: float) -> list[tuple[
 
 def tradeoff_point(setting: CoDesignSetting, kind: str, value: float, optimum: dict, lower, upper,
                    grade_scale_min: float, table2: dict, max_passes: int, tol_g: float,
-                   poll_percent: float = 2.0) -> dict:
+                   poll_percent: float = 2.0, poll_tolerance_percent: float = 0.1) -> dict:
     """One point of a trade-off curve: the co-design loop from ``optimum`` with one limit changed.
 
     ``kind`` ``limit_s``: the 0-to-target time limit [s] is ``value``; the engine scale's lower bound is the
@@ -154,7 +157,8 @@ def tradeoff_point(setting: CoDesignSetting, kind: str, value: float, optimum: d
     else:
         raise ValueError(f"unknown trade-off {kind!r}")
     start = {n: float(np.clip(optimum[n], lower[i], upper[i])) for i, n in enumerate(DESIGN_NAMES)}
-    run = run_start(setting, start, lower, upper, max_passes, tol_g, poll_percent=poll_percent)
+    run = run_start(setting, start, lower, upper, max_passes, tol_g, poll_percent=poll_percent,
+                    poll_tolerance_percent=poll_tolerance_percent)
     r = run["result"]
     if r is None:
         return dict(out, status=run["status"], cost_g=None, design=None)

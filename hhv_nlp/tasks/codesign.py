@@ -136,10 +136,11 @@ def run(problem, quiet: bool = True):
             say(f"{len(starts)} starts (the first, then a maximin hypercube) on {where}")
         if len(starts) == 1:  # one start in this process, showing its progress; its polls on the executor
             runs = [run_start(setting, starts[0], lower_eff, upper, o["max_passes"], o["tol_g"], quiet,
-                              o["perturbation_percent"], executor)]
+                              o["perturbation_percent"], executor, o["perturbation_tolerance_percent"])]
         else:  # each start on a worker, its polls there in turn
             runs = run_all(run_start, [(setting, d, lower_eff, upper, o["max_passes"], o["tol_g"], True,
-                                        o["perturbation_percent"]) for d in starts], executor,
+                                        o["perturbation_percent"], None, o["perturbation_tolerance_percent"])
+                                       for d in starts], executor,
                            lambda k, n, run: say(f"start {k}/{n} done: " + _run_line(run)))
         t_starts = time.perf_counter() - t1
         ok = [run for run in runs if run["result"] is not None]

@@ -63,7 +63,8 @@ def tradeoff(setting, r, perf: list[dict], lower, upper, o: dict, truck, executo
         return out
     say(f"trade-off: {len(jobs)} re-solves from the optimum")
     got = run_all(tradeoff_point, [(setting, kind, v, r.design, lower, upper, grade_min, table2,
-                                    o["tradeoff_max_passes"], o["tol_g"], o["perturbation_percent"])
+                                    o["tradeoff_max_passes"], o["tol_g"], o["perturbation_percent"],
+                                    o["perturbation_tolerance_percent"])
                                    for kind, v in jobs], executor,
                   lambda k, n, p: say(f"trade-off {k}/{n}: {p['kind']} {p['value']:g}: "
                                       + (f"{p['cost_g']:.2f} g" if p["cost_g"] is not None else p["status"])))
