@@ -95,8 +95,8 @@ def joint_nlp(env, sol, lower: np.ndarray, upper: np.ndarray, quiet: bool = True
         rows.append((float(lo_w.max()) - w_lim) / SPEED_SCALE)
     lb_r, ub_r = [-np.inf] * len(rows), [0.0] * len(rows)
     nlp = {"x": ca.vertcat(X, u), "f": f, "g": ca.vertcat(g, *rows)}
-    # expanded to one SX graph: the mapped MX calls' generic derivatives, with the design coupling every interval,
-    # cost about 10x more per iteration than the expanded graph's (docs/codesign.md, "Time")
+    # expanded to one SX graph, so IPOPT's callbacks run as flat SX code instead of mapped MX calls (on the first
+    # 300 s, from the Table 3 design: the same optimum in 80 iterations and 16 s, against 500 and 136 s)
     solver = ca.nlpsol("codesign", "ipopt", nlp, {**ipopt_options(quiet, max_iter, tol), "expand": True})
     u0 = np.where(span > 0, (env_design_vector(env) - lower) / np.where(span > 0, span, 1.0), 0.0)
     u0 = np.clip(u0, 0.0, 1.0)
