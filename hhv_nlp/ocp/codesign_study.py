@@ -127,14 +127,16 @@ def perturbed_designs(design: dict, lower, upper, percent: float) -> list[tuple[
 
 
 def tradeoff_point(setting: CoDesignSetting, kind: str, value: float, optimum: dict, lower, upper,
-                   grade_scale_min: float, table2: dict, max_passes: int, tol_g: float,
+                   grade_scale_min: float, scale_min: float, table2: dict, max_passes: int, tol_g: float,
                    poll_percent: float = 2.0, poll_tolerance_percent: float = 0.1) -> dict:
     """One point of a trade-off curve: the co-design loop from ``optimum`` with one limit changed.
 
-    ``kind`` ``limit_s``: the 0-to-target time limit [s] is ``value``; the engine scale's lower bound is the
-    acceleration's smallest scale at that limit (its NLP) or ``grade_scale_min`` (the grades'), whichever is larger.
-    ``kind`` ``p_max_bar``: the accumulator's pressure limit is ``value`` [bar]. ``table2``: target_speed_mph and
-    shift_time_s. Returns the point's limit, bound, design, cost [g] and status."""
+    ``lower`` is the design space's, without the Table 2 bound; ``kind`` ``limit_s``: the 0-to-target time
+    limit [s] is ``value``, and the engine scale's lower bound is the acceleration's smallest scale at that limit
+    (its NLP) or ``grade_scale_min`` (the grades'), whichever is larger. ``kind`` ``p_max_bar``: the
+    accumulator's pressure limit is ``value`` [bar], and the engine scale's bound is the problem's,
+    ``scale_min``. ``table2``: target_speed_mph and shift_time_s. Returns the point's limit, bound, design,
+    cost [g] and status."""
     from hhv_nlp.cycles import MPH
     from hhv_nlp.ocp.engine_sizing import smallest_scale_acceleration
 
@@ -154,6 +156,7 @@ def tradeoff_point(setting: CoDesignSetting, kind: str, value: float, optimum: d
         lower[i_s] = max(lower[i_s], s_min)
     elif kind == "p_max_bar":
         setting = setting.with_pressure_limit(value)
+        lower[i_s] = max(lower[i_s], scale_min)
     else:
         raise ValueError(f"unknown trade-off {kind!r}")
     start = {n: float(np.clip(optimum[n], lower[i], upper[i])) for i, n in enumerate(DESIGN_NAMES)}

@@ -163,7 +163,7 @@ def run(problem, quiet: bool = True):
         summary["implementable"] = implementable(problem, truck)
         if o["check_perturbation"]:
             summary["checks"]["perturbation"] = perturbation_check(setting, r, lower_eff, upper, o, executor, say)
-        summary["tradeoff"] = tradeoff(setting, r, perf, lower_eff, upper, o, truck, executor, say)
+        summary["tradeoff"] = tradeoff(setting, r, perf, lower, upper, s_min, o, truck, executor, say)
     summary["paragraph"] += _more_lines(summary)
     s.update(summary)
     s["solver"] = {"name": "co-design (envelope benchmark NLP and joint NLP)", "status": "ok",

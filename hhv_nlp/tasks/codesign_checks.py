@@ -47,10 +47,11 @@ def perturbation_check(setting, r, lower, upper, o: dict, executor, say) -> dict
             "holds": bool(solved) and min(solved) >= -tol}
 
 
-def tradeoff(setting, r, perf: list[dict], lower, upper, o: dict, truck, executor, say) -> dict:
+def tradeoff(setting, r, perf: list[dict], lower, upper, scale_min: float, o: dict, truck, executor, say) -> dict:
     """The trade-off curves: the co-design loop re-solved from the optimum at each 0-to-target limit of
     ``tradeoff_limits_s`` and each pressure limit of ``tradeoff_p_max_bar``
-    (:func:`~hhv_nlp.ocp.codesign_study.tradeoff_point`), each point with its fuel economy [mpg]."""
+    (:func:`~hhv_nlp.ocp.codesign_study.tradeoff_point`), each point with its fuel economy [mpg]. ``lower``: the
+    design space's bounds; ``scale_min``: the engine scale's bound at the problem's own Table 2 limits."""
     from hhv_nlp.ocp.codesign_study import tradeoff_point
     from hhv_nlp.sequential.parallel import run_all
 
@@ -62,7 +63,7 @@ def tradeoff(setting, r, perf: list[dict], lower, upper, o: dict, truck, executo
     if not jobs:
         return out
     say(f"trade-off: {len(jobs)} re-solves from the optimum")
-    got = run_all(tradeoff_point, [(setting, kind, v, r.design, lower, upper, grade_min, table2,
+    got = run_all(tradeoff_point, [(setting, kind, v, r.design, lower, upper, grade_min, scale_min, table2,
                                     o["tradeoff_max_passes"], o["tol_g"], o["perturbation_percent"],
                                     o["perturbation_tolerance_percent"])
                                    for kind, v in jobs], executor,
