@@ -45,7 +45,7 @@ def test_smallest_scale_on_a_grade_holds_the_speed_just_so(hybrid_truck, grade, 
 
 
 def test_poll_moves_each_free_variable_within_its_bounds():
-    from hhv_nlp.ocp.codesign_study import perturbed_designs
+    from hhv_nlp.ocp.codesign import perturbed_designs
 
     d = {"engine_scale": 0.941, "pm_displacement_l": 0.3, "pm_gear_ratio": 1.52, "acc_fluid_volume_l": 112.5,
          "acc_gas_volume_min_l": 80.0, "acc_gas_mass_kg": 20.0}

@@ -136,7 +136,7 @@ MAX_POLLS = 8
 @dataclass
 class Poll:
     """One poll: the benchmark NLP at the best design with each free variable moved by ±``step_percent``
-    (:func:`~hhv_nlp.ocp.codesign_study.perturbed_designs`): (variable, signed move [%], value, cost [g] or None,
+    (:func:`~hhv_nlp.ocp.codesign.perturbed_designs`): (variable, signed move [%], value, cost [g] or None,
     IPOPT's status) per move, and whether one saved enough to be taken (:func:`codesign`)."""
 
     design: dict
@@ -253,11 +253,26 @@ def _search(env, sol, design, build, lower, upper, trust, tol_g, passes, say, k)
     return trust / 2 >= TRUST_MIN, trust / 2, None
 
 
+def perturbed_designs(design: dict, lower, upper, percent: float) -> list[tuple[str, float, dict]]:
+    """Each free variable of ``design`` moved by ±``percent`` of its value, within [lower, upper]: (variable,
+    signed move [%], design). A move that the bound cuts to less than a tenth (the variable on that bound) is left
+    out; one the bound shortens less is kept, at the bound."""
+    out = []
+    for i, n in enumerate(DESIGN_NAMES):
+        if upper[i] <= lower[i]:
+            continue
+        for sign in (-1.0, 1.0):
+            want = design[n] * sign * percent / 100.0
+            v = float(np.clip(design[n] + want, lower[i], upper[i]))
+            if abs(v - design[n]) < 0.1 * abs(want):  # on (or next to) that bound
+                continue
+            out.append((n, 100.0 * (v - design[n]) / design[n], dict(design, **{n: v})))
+    return out
+
+
 def poll(evaluate, design, cost, lower, upper, step, saving_g, say):
     """One poll (:class:`Poll`) and the benchmark solutions of its moves; it improves where a move saves more
     than ``saving_g``."""
-    from hhv_nlp.ocp.codesign_study import perturbed_designs
-
     moves = perturbed_designs(design, lower, upper, step)
     say(f"poll: the benchmark at {len(moves)} designs {step:g} % from the best ({cost:.3f} g)")
     got = evaluate([d for _, _, d in moves])

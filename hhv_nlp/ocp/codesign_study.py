@@ -109,23 +109,6 @@ def start_designs(first: dict, n: int, lower, upper, candidates: int, seed: int)
     return out
 
 
-def perturbed_designs(design: dict, lower, upper, percent: float) -> list[tuple[str, float, dict]]:
-    """Each free variable of ``design`` moved by ±``percent`` of its value, within [lower, upper]: (variable,
-    signed move [%], design). A move that the bound cuts to less than a tenth (the variable on that bound) is left
-    out; one the bound shortens less is kept, at the bound."""
-    out = []
-    for i, n in enumerate(DESIGN_NAMES):
-        if upper[i] <= lower[i]:
-            continue
-        for sign in (-1.0, 1.0):
-            want = design[n] * sign * percent / 100.0
-            v = float(np.clip(design[n] + want, lower[i], upper[i]))
-            if abs(v - design[n]) < 0.1 * abs(want):  # on (or next to) that bound
-                continue
-            out.append((n, 100.0 * (v - design[n]) / design[n], dict(design, **{n: v})))
-    return out
-
-
 def tradeoff_point(setting: CoDesignSetting, kind: str, value: float, optimum: dict, lower, upper,
                    grade_scale_min: float, scale_min: float, table2: dict, max_passes: int, tol_g: float,
                    poll_percent: float = 2.0, poll_tolerance_percent: float = 0.1) -> dict:

@@ -23,7 +23,7 @@ def implementable(problem, truck) -> dict:
 
 def perturbation_check(setting, r, lower, upper, o: dict, executor, say) -> dict:
     """The benchmark NLP at the optimum ``r.design`` with each free variable moved by ±``perturbation_percent``
-    (within the bounds; :func:`~hhv_nlp.ocp.codesign_study.perturbed_designs`): the loop's own last poll where it
+    (within the bounds; :func:`~hhv_nlp.ocp.codesign.perturbed_designs`): the loop's own last poll where it
     converged at that step, else a poll solved here. It holds when no move finds a cost lower than the optimum's by
     more than ``perturbation_tolerance_percent``."""
     from hhv_nlp.ocp.codesign import poll, serial_evaluate
