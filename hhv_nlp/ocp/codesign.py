@@ -1,17 +1,19 @@
 """The simultaneous co-design: the six Table 1 design variables and the power-management trajectories in one
 IPOPT NLP (the envelope method's integer problem with the design as variables).
 
-The benchmark's integer choices (the gear of every interval, the PM's clutch, each stroke's direction) are not
-smooth in the design, so the co-design alternates two solves until they agree:
+The benchmark's integer choices (the gear of every interval, the PM's clutch and box stage, each stroke's
+direction) are not smooth in the design, so the co-design is a pattern search on the benchmark NLP's cost
+(:func:`codesign`), with the benchmark NLP (:class:`~hhv_nlp.ocp.envelope.EnvelopeNLP`, its integer handling
+included) solved at every design it tries:
 
-1. the benchmark NLP at the current design, with its integer handling (:class:`~hhv_nlp.ocp.envelope.EnvelopeNLP`);
-2. the joint NLP: those integers held, every trajectory and the design free (:meth:`EnvelopeNLP.design_model`,
-   the same plant model with the design as a CasADi input), from the benchmark's solution.
+1. its search step is the joint NLP: the best benchmark solution's integers held, every trajectory and the design
+   free (:meth:`EnvelopeNLP.design_model`, the same plant model with the design as a CasADi input), from that
+   solution;
+2. its poll step moves each design variable by a few per cent, which sees the savings of other integers.
 
-A pass whose joint NLP saves less than ``tol_g`` at its integers ends the loop: the design is then stationary for
-the benchmark's own integers. The result is the best benchmark solution found (its fuel is what the design gets
-with the integers re-optimised), so the answer is always a benchmark solution at a design, never the joint NLP's
-own relaxed figure.
+The loop has converged when the smallest poll (±2 %) saves nothing beyond the benchmark's resolution. The result
+is the best benchmark solution found (its fuel is what the design gets with the integers re-optimised), so the
+answer is always a benchmark solution at a design, never the joint NLP's own figure.
 
 Path constraints of the joint NLP beyond the benchmark's: the PM's speed limit (it falls with the displacement)
 in every interval it is engaged, at the box stage the benchmark chose there; the pressure limit and SOC in

@@ -104,6 +104,7 @@ def run(problem, quiet: bool = True):
     from hhv_nlp.ocp.power_management import benchmark_results
     from hhv_nlp.plots import hybrid_figures
     from hhv_nlp.sequential.parallel import open_executor, run_all
+    from hhv_nlp.tasks.codesign_checks import implementable, perturbation_check, tradeoff
 
     o = problem.solver
     t0 = time.perf_counter()
@@ -155,11 +156,9 @@ def run(problem, quiet: bool = True):
                                 soc_f)
         s = res.summary
         summary = _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, truck, t_perf)
-        summary["starts"] = [_start_entry(run, truck) for run in runs]
+        summary["starts"] = [_start_entry(run) for run in runs]
         summary["starts_seconds"] = t_starts
         summary["workers"] = where
-        from hhv_nlp.tasks.codesign_checks import implementable, perturbation_check, tradeoff
-
         summary["implementable"] = implementable(problem, truck)
         if o["check_perturbation"]:
             summary["checks"]["perturbation"] = perturbation_check(setting, r, lower_eff, upper, o, executor, say)
@@ -194,7 +193,7 @@ def _run_line(run: dict) -> str:
             f"solves, {run['seconds']:.0f} s")
 
 
-def _start_entry(run: dict, truck) -> dict:
+def _start_entry(run: dict) -> dict:
     """One start of summary.json's ``starts``: the start, its optimum, fuel, iterations and status."""
     r = run["result"]
     if r is None:
