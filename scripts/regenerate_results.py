@@ -1,7 +1,8 @@
 """Rebuild every folder kept in ``results/`` from the problem files in ``problems/``.
 
     python scripts/regenerate_results.py                      # everything: about 2 h on 2 cores (the design
-                                                              # studies 27 + 19 min, the pipeline about 45)
+                                                              # studies 27 + 19 min, the pipeline about 45, the
+                                                              # co-design on 300 s about 40)
     python scripts/regenerate_results.py --only dp_benchmark compare_dp_rules_conventional
     python scripts/regenerate_results.py --list               # the items and their commands
 
