@@ -54,9 +54,11 @@ def run_start(setting: CoDesignSetting, start: dict, lower, upper, max_passes: i
               ) -> dict:
     """The co-design loop (:func:`hhv_nlp.ocp.codesign.codesign`) from ``start``, its polls at 4, 2 and 1 times
     ``poll_percent`` (on ``executor`` where given, else in this process), taking a move that saves more than
-    ``poll_tolerance_percent``: ``{"start", "status", "result",
-    "seconds"}``, the result without its NLP (``result.nlp`` None: CasADi functions stay where they were built);
-    status ``ok``, or IPOPT's status when the benchmark at the start failed (result None)."""
+    ``poll_tolerance_percent``.
+
+    Returns ``{"start", "status", "result", "seconds"}``: the result without its NLP (``result.nlp`` None: the
+    CasADi functions stay where they were built); status ``ok``, or IPOPT's status when the benchmark at the start
+    failed (result None)."""
     from hhv_nlp.ocp.codesign import codesign
 
     t0 = time.perf_counter()
