@@ -148,20 +148,19 @@ class Poll:
     improved: bool
 
 
+def benchmark_at(build, design: dict) -> tuple:
+    """The benchmark NLP ``build(design)`` solved: (cost [g] or None where it failed, IPOPT's status, the
+    :class:`~hhv_nlp.ocp.pm_solution.BenchmarkSolution` or None)."""
+    try:
+        sol = build(design).solve(quiet=True)
+    except SolverFailure as exc:
+        return None, exc.status, None
+    return float(sol.total_cost), sol.status, sol
+
+
 def serial_evaluate(build):
-    """The poll's evaluator in this process: the benchmark NLP at each design, (cost [g] or None, status,
-    solution or None) each."""
-    def evaluate(designs: list[dict]) -> list[tuple]:
-        out = []
-        for d in designs:
-            try:
-                sol = build(d).solve(quiet=True)
-            except SolverFailure as exc:
-                out.append((None, exc.status, None))
-                continue
-            out.append((float(sol.total_cost), sol.status, sol))
-        return out
-    return evaluate
+    """The poll's evaluator in this process: :func:`benchmark_at` of each design."""
+    return lambda designs: [benchmark_at(build, d) for d in designs]
 
 
 def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: float = 0.05,

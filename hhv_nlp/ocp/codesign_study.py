@@ -74,13 +74,11 @@ def run_start(setting: CoDesignSetting, start: dict, lower, upper, max_passes: i
 
 
 def benchmark_solve(setting: CoDesignSetting, design: dict) -> tuple:
-    """The benchmark NLP at ``design``: (cost [g] or None where it failed, IPOPT's status, the
-    :class:`~hhv_nlp.ocp.pm_solution.BenchmarkSolution` or None)."""
-    try:
-        sol = setting.build(design).solve(quiet=True)
-    except SolverFailure as exc:
-        return None, exc.status, None
-    return float(sol.total_cost), sol.status, sol
+    """:func:`~hhv_nlp.ocp.codesign.benchmark_at` of the setting's benchmark NLP at ``design`` (a job for an
+    executor: the setting travels, the NLP is built where the job runs)."""
+    from hhv_nlp.ocp.codesign import benchmark_at
+
+    return benchmark_at(setting.build, design)
 
 
 def executor_evaluate(setting: CoDesignSetting, executor):
