@@ -89,7 +89,8 @@ def launch_setting(fmtv_vehicle):
 @pytest.mark.slow  # nine joint NLPs on the two-launch cycle
 def test_bound_multipliers_are_the_slopes_of_the_re_solved_optimum(launch_setting, fmtv_vehicle):
     """Each active design bound's multiplier of the joint NLP against the central difference of its optimal cost
-    with that bound moved by 1 % of the variable's range either way (the joint NLP re-solved), within 10 %."""
+    with that bound moved by 1 % of the variable's range either way (the joint NLP re-solved from its optimum, so
+    that it stays on the same local optimum), within 10 %."""
     from hhv_nlp.models.design import DESIGN_BOUNDS
     from hhv_nlp.ocp.codesign import joint_nlp
 
@@ -113,10 +114,34 @@ def test_bound_multipliers_are_the_slopes_of_the_re_solved_optimum(launch_settin
         for sign in (-1.0, 1.0):
             lo2, hi2 = lo.copy(), hi.copy()
             (lo2 if side == "lower" else hi2)[k] += sign * h
-            cost.append(joint_nlp(env, sol, lo2, hi2, trust=1.0).cost_g)
+            cost.append(joint_nlp(env, sol, lo2, hi2, trust=1.0, start=j).cost_g)
         slope = (cost[1] - cost[0]) / (2 * h)
         assert abs(slope) > 1e-3, n  # a bound that matters
         assert j.bound_multipliers[n] == pytest.approx(slope, rel=0.1), n
+
+
+@pytest.mark.slow  # three joint NLPs on the two-launch cycle
+def test_pressure_limit_multiplier_is_the_slope_of_the_re_solved_optimum(launch_setting, fmtv_vehicle):
+    """The accumulator held at the Table 3 design and the limit lowered to 150 bar, where it binds: the worth of
+    the pressure limit (the pressure rows' multipliers of the joint NLP) against the forward differences of the
+    joint NLP re-solved from its optimum with the limit raised by 0.25 and 0.5 bar, within 10 %. (Lowered, the
+    limit cuts off the held integers' trajectories, so only the raised side is a re-solve of the same optimum.)"""
+    from hhv_nlp.models.design import DESIGN_BOUNDS
+    from hhv_nlp.ocp.codesign import joint_nlp
+
+    d0 = dict(fmtv_vehicle["design"])
+    lo = np.array([DESIGN_BOUNDS[n][0] for n in DESIGN_NAMES])
+    hi = np.array([DESIGN_BOUNDS[n][1] for n in DESIGN_NAMES])
+    for n in ("engine_scale", "acc_fluid_volume_l", "acc_gas_volume_min_l", "acc_gas_mass_kg"):
+        lo[DESIGN_NAMES.index(n)] = hi[DESIGN_NAMES.index(n)] = d0[n]
+    setting = launch_setting.with_pressure_limit(150.0)
+    env = setting.build(d0)
+    sol = env.solve()
+    j = joint_nlp(env, sol, lo, hi)
+    assert j.pressure_g_per_bar < -0.1  # it binds
+    for h in (0.25, 0.5):
+        raised = joint_nlp(launch_setting.with_pressure_limit(150.0 + h).build(d0), sol, lo, hi, start=j)
+        assert j.pressure_g_per_bar == pytest.approx((raised.cost_g - j.cost_g) / h, rel=0.1)
 
 
 @pytest.mark.slow  # one co-design loop and a 6-point grid of benchmark NLPs on the two-launch cycle

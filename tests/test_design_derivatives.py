@@ -143,6 +143,31 @@ def test_envelope_design_model_at_the_problems_design_is_its_integer_problem(env
     np.testing.assert_allclose(np.r_[float(f), np.asarray(g).ravel()], ref, rtol=1e-12, atol=1e-12)
 
 
+def test_joint_problem_is_the_design_model_with_pm_speed_rows(envelope_posed):
+    """The co-design's joint problem (assembled per interval, the design as shared unit-cube columns) at the
+    problem's design: the design model's objective and rows (so the integer problem's), and after each
+    interval's rows the PM's speed below its limit, (w_pm - w_max) / 100 rad/s, bounded where the PM is engaged."""
+    from hhv_nlp.models import pump_motor as pm
+
+    _, _, design, nlp, sol = envelope_posed
+    d = Design.from_mapping(design).as_vector()
+    lower, upper = 0.5 * d, 1.5 * d
+    problem, _, lbg, ubg, rows = nlp.joint_problem(sol.gear, sol.engaged, lower, upper, sol.x)
+    x = np.r_[np.asarray(sol.decision).ravel(), np.full(len(d), 0.5)]  # u = 0.5: the problem's design
+    f = float(problem.derivatives["grad_f"](x, nlp.soc_final)[0])
+    g = np.asarray(problem.derivatives["jac_g"](x, nlp.soc_final)[0]).ravel()
+    f_ref, g_ref = nlp.design_model(sol.gear, sol.engaged)(sol.decision, d)
+    nc = problem.n_constraints
+    G = g.reshape(-1, nc)
+    assert f == pytest.approx(float(f_ref), rel=1e-12)
+    np.testing.assert_allclose(G[:, :-1].ravel(), np.asarray(g_ref).ravel(), rtol=1e-12, atol=1e-12)
+    w_max = pm.max_speed(nlp.truck.pm, nlp.truck.pm_displacement_m3)
+    engaged = (sol.engaged > 0.5) & (nlp.ratio > 0)
+    np.testing.assert_allclose(G[engaged, -1], (nlp.w_pm[engaged] - w_max) / 100.0, rtol=1e-12, atol=1e-12)
+    assert np.all(G[engaged, -1] <= 1e-9)  # the benchmark's solution keeps the PM below its limit
+    assert np.all(ubg[rows["speed"]] == 0.0) and np.isinf(ubg.reshape(-1, nc)[~engaged, -1]).all()
+
+
 @pytest.mark.slow  # two NLP builds per design variable
 @pytest.mark.parametrize("name", DESIGN_NAMES)
 def test_envelope_design_gradient_matches_central_differences(envelope_posed, name):

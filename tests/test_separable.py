@@ -2,6 +2,7 @@
 
 import casadi as ca
 import numpy as np
+import pytest
 import scipy.sparse as sps
 
 from hhv_nlp.ocp.separable import build_separable, interval_derivatives, interval_index
@@ -9,32 +10,38 @@ from hhv_nlp.ocp.separable import build_separable, interval_derivatives, interva
 NX, NZ, NQ, N = 2, 2, 2, 7
 
 
-def _model(kind: int) -> ca.Function:
+def _model(kind: int, nv: int = 0) -> ca.Function:
+    """An interval model; with ``nv`` shared variables v, which enter its objective and constraints."""
     s0, s1, z, q = ca.SX.sym("s0", NX), ca.SX.sym("s1", NX), ca.SX.sym("z", NZ), ca.SX.sym("q", NQ)
-    rhs = ca.vertcat(z[0] * ca.sin(s0[1]) - q[0] * s0[0] ** 2, z[1] * s1[0] + ca.exp(0.3 * s0[1] * z[0]))
+    v = ca.SX.sym("v", nv)
+    a = ca.sum1(v) if nv else 0.0
+    b = v[0] * v[-1] if nv else 0.0
+    rhs = ca.vertcat(z[0] * ca.sin(s0[1] + a) - q[0] * s0[0] ** 2, z[1] * s1[0] + ca.exp(0.3 * s0[1] * z[0] * (1 + b)))
     f = (z[0] ** 2 + q[1] * z[1] ** 4 + s1[1] * z[1]) if kind == 0 else ca.cosh(z[0] - z[1]) * (1 + s0[0] ** 2)
     c = ca.vertcat(s1 - s0 - 0.5 * rhs, z[0] * z[1] - s1[1] ** 3)
-    return ca.Function(f"m{kind}", [s0, s1, z, q], [f, c])
+    return ca.Function(f"m{kind}", [s0, s1, z, q] + ([v] if nv else []), [f + b * z[0] ** 2, c])
 
 
-def test_assembled_derivatives_equal_casadi_differentiation_of_the_whole_problem():
+@pytest.mark.parametrize("nv", [0, 2])  # without and with variables shared by every interval
+def test_assembled_derivatives_equal_casadi_differentiation_of_the_whole_problem(nv):
     rng = np.random.default_rng(3)
     Q = rng.uniform(0.5, 1.5, (NQ, N))
-    models = [_model(0), _model(1)]
+    models = [_model(0, nv), _model(1, nv)]
     ks = [np.array([0, 2, 3, 6]), np.array([1, 4, 5])]
-    n = NX * (N + 1) + NZ * N
+    n = NX * (N + 1) + NZ * N + nv
     A = sps.random(3, n, density=0.3, random_state=1, format="csr")
     j, weight = NX * N, 7.0
-    groups = [(interval_derivatives(m, NX, NZ, NQ), k) for m, k in zip(models, ks, strict=True)]
-    sep = build_separable(NX, NZ, groups, Q, linear=A, terminal=(j, weight))
+    groups = [(interval_derivatives(m, NX, NZ, NQ, nv), k) for m, k in zip(models, ks, strict=True)]
+    sep = build_separable(NX, NZ, groups, Q, linear=A, terminal=(j, weight), n_shared=nv)
     # the same problem as one SX graph, differentiated by CasADi
     x, p = ca.SX.sym("x", n), ca.SX.sym("p")
-    idx = interval_index(NX, NZ, N)
+    idx = interval_index(NX, NZ, N, nv)
     f, cs = weight * (x[j] - p) ** 2, [None] * N
     for m, k_group in zip(models, ks, strict=True):
         for k in k_group:
             w = x[idx[:, k].tolist()]
-            fk, ck = m(w[:NX], w[NX:2 * NX], w[2 * NX:], Q[:, k])
+            parts = [w[:NX], w[NX:2 * NX], w[2 * NX:2 * NX + NZ], Q[:, k]] + ([w[2 * NX + NZ:]] if nv else [])
+            fk, ck = m(*parts)
             f, cs[k] = f + fk, ck
     g = ca.vertcat(*cs, ca.mtimes(ca.DM(A), x))
     lam_f, lam_g = ca.SX.sym("lf"), ca.SX.sym("lg", g.numel())

@@ -7,17 +7,19 @@ direction) are not smooth in the design, so the co-design is a pattern search on
 included) solved at every design it tries:
 
 1. its search step is the joint NLP: the best benchmark solution's integers held, every trajectory and the design
-   free (:meth:`EnvelopeNLP.design_model`, the same plant model with the design as a CasADi input), from that
-   solution;
+   free (:meth:`EnvelopeNLP.joint_problem`, the same plant model with the design as a CasADi input, its
+   derivatives assembled per interval with the design as columns shared by every interval), from that solution;
 2. its poll step moves each design variable by a few per cent, which sees the savings of other integers.
 
 The loop has converged when the smallest poll (±2 %) saves nothing beyond the benchmark's resolution. The result
 is the best benchmark solution found (its fuel is what the design gets with the integers re-optimised), so the
-answer is always a benchmark solution at a design, never the joint NLP's own figure.
+answer is always a benchmark solution at a design, never the joint NLP's own figure. A last joint NLP at the
+optimum's integers, the design within TRUST_MIN of the optimum, gives the worth of the active design bounds and
+of the pressure limit (``sensitivity``).
 
 Path constraints of the joint NLP beyond the benchmark's: the PM's speed limit (it falls with the displacement)
-in every interval it is engaged, at the box stage the benchmark chose there; the pressure limit and SOC in
-[0, 1] are the benchmark's own rows and bounds, which the design enters through the plant model.
+in every interval it is engaged, at the box stage the benchmark chose there (a row per interval); the pressure
+limit and SOC in [0, 1] are the benchmark's own rows and bounds, which the design enters through the plant model.
 """
 
 from __future__ import annotations
@@ -28,19 +30,34 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.design import DESIGN_NAMES
 from hhv_nlp.ocp.ipopt import SolverFailure, ipopt_options, run_ipopt
-from hhv_nlp.ocp.pm_problem import P_BOX_HIGH, P_BOX_LOW, P_WPROP
 
-SPEED_SCALE = 100.0  # rad/s per unit of the speed-limit rows
+# a re-solve from a joint optimum (``start``) starts near it: a small first barrier parameter and bound push keep
+# IPOPT there (with IPOPT's defaults, a re-solve with an upper bound raised 1 % wandered to a worse local optimum).
+# From the benchmark's solution IPOPT's defaults are kept: its first, larger barrier steps found the better of two
+# local optima on the two-launch cycle (171.71 against 172.38 g with this start)
+WARM_START = {"ipopt.mu_init": 1e-5, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6}
+# The interval models have kinks (the engine map's clamp at zero torque, the PM's losses at zero pressure drop).
+# Where the optimum sits on one, IPOPT reaches it in a few dozen iterations and then its dual infeasibility stays
+# at 0.1-1 while the objective no longer moves, until the restoration phase fails (two-launch cycle at 200 bar,
+# the accumulator held: the objective final at iteration 11, Restoration_Failed at 381). A feasible iterate
+# (1e-8) at complementarity 1e-6 whose objective has not moved by 1e-10 (relative) for 10 iterations ends the
+# solve as acceptable: the status says so (Solved_To_Acceptable_Level), and the loop checks every design it
+# takes by the benchmark NLP anyway.
+STALLED_STOP = {"ipopt.acceptable_tol": 1e3, "ipopt.acceptable_constr_viol_tol": 1e-8,
+                "ipopt.acceptable_compl_inf_tol": 1e-6, "ipopt.acceptable_obj_change_tol": 1e-10,
+                "ipopt.acceptable_iter": 10}
 
 
 @dataclass
 class JointSolve:
     """One joint NLP: the design it found, its cost [g] at the held integers, IPOPT's status and iterations, the
     multiplier of each design variable's active bound as d cost / d bound [g per unit of the variable] (negative:
-    raising that bound saves fuel; 0 where no bound is active) and whether a speed-limit row is active."""
+    raising that bound saves fuel; 0 where no bound is active), whether a speed-limit row is active, the worth
+    of the pressure limit as d cost / d p_max [g per bar] (the pressure rows' multipliers summed; 0 where the
+    limit is nowhere reached), and the trajectories it found (the integer problem's x, to start a re-solve
+    from)."""
 
     design: dict
     cost_g: float
@@ -49,6 +66,8 @@ class JointSolve:
     seconds: float
     bound_multipliers: dict
     speed_rows_active: bool
+    pressure_g_per_bar: float = 0.0
+    x: np.ndarray = field(default=None, repr=False)
 
 
 @dataclass
@@ -69,44 +88,41 @@ class CoDesignResult:
     seconds: float = 0.0
     polls: list = field(default_factory=list)  # the Poll of each poll step, in order
     converged: bool = False  # the last poll, at the smallest step, around the design, saved nothing
+    # the joint NLP at the optimum's integers, the design within TRUST_MIN of it: the worth of its active bounds
+    # and of the pressure limit there (None where it failed)
+    sensitivity: JointSolve | None = None
 
 
-def joint_nlp(env, sol, lower: np.ndarray, upper: np.ndarray, quiet: bool = True, max_iter: int = 500,
-              tol: float = 1e-8, trust: float = 1.0) -> JointSolve:
-    """The joint NLP (module docstring) at the integers of ``sol``, the benchmark solution of ``env``; the design
-    between ``lower`` and ``upper`` (Table 1 units, order of DESIGN_NAMES; lower = upper holds one)."""
+def joint_nlp(env, sol, lower: np.ndarray, upper: np.ndarray, quiet: bool = True, max_iter: int = 300,
+              tol: float = 1e-8, trust: float = 1.0, start: JointSolve | None = None) -> JointSolve:
+    """The joint NLP (module docstring, :meth:`EnvelopeNLP.joint_problem`) at the integers of ``sol``, the
+    benchmark solution of ``env``; the design between ``lower`` and ``upper`` (Table 1 units, order of
+    DESIGN_NAMES; lower = upper holds one), within ``trust`` of the benchmark's design in unit-cube
+    coordinates; from the benchmark solution, or from the optimum of another joint NLP ``start`` (its
+    trajectories and design: a re-solve with a bound moved stays on the same local optimum)."""
     t0 = time.perf_counter()
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     span = upper - lower
-    F = env.design_model(sol.gear, sol.engaged)
-    problem, (lbS, ubS, lbZ, ubZ), lbg, ubg = env.integer_problem(sol.gear, sol.engaged, sol.x)
+    problem, (lbS, ubS, lbZ, ubZ), lbg, ubg, rows = env.joint_problem(sol.gear, sol.engaged, lower, upper, sol.x)
     lbx, ubx = env.join(lbS, lbZ), env.join(ubS, ubZ)
-    X, u = ca.MX.sym("x", len(lbx)), ca.MX.sym("u", len(DESIGN_NAMES))
-    d = ca.DM(lower) + ca.DM(span) * u  # unit coordinates: every variable O(1) for IPOPT
-    f, g = F(X, d)
-    iD, ig = DESIGN_NAMES.index("pm_displacement_l"), DESIGN_NAMES.index("pm_gear_ratio")
-    engaged = np.asarray(sol.engaged) > 0.5
-    w_prop = env.P[P_WPROP]
-    rows = []
-    w_lim = pm.max_speed(env.truck.pm, d[iD] * 1e-3)
-    hi_w = w_prop[engaged & (env.P[P_BOX_HIGH] > 0)]
-    lo_w = w_prop[engaged & (env.P[P_BOX_LOW] > 0)]
-    if len(hi_w):
-        rows.append((d[ig] * float(hi_w.max()) - w_lim) / SPEED_SCALE)
-    if len(lo_w):
-        rows.append((float(lo_w.max()) - w_lim) / SPEED_SCALE)
-    lb_r, ub_r = [-np.inf] * len(rows), [0.0] * len(rows)
-    nlp = {"x": ca.vertcat(X, u), "f": f, "g": ca.vertcat(g, *rows)}
-    # expanded to one SX graph, so IPOPT's callbacks run as flat SX code instead of mapped MX calls (on the first
-    # 300 s, from the Table 3 design: the same optimum in 80 iterations and 16 s, against 500 and 136 s)
-    solver = ca.nlpsol("codesign", "ipopt", nlp, {**ipopt_options(quiet, max_iter, tol), "expand": True})
-    u0 = np.where(span > 0, (env_design_vector(env) - lower) / np.where(span > 0, span, 1.0), 0.0)
-    u0 = np.clip(u0, 0.0, 1.0)
-    lbu = np.where(span > 0, np.maximum(u0 - trust, 0.0), 0.0)
-    ubu = np.where(span > 0, np.minimum(u0 + trust, 1.0), 0.0)
-    x0 = np.clip(np.r_[np.asarray(sol.decision, float).ravel(), u0], np.r_[lbx, lbu], np.r_[ubx, ubu])
+    # its derivatives assembled from one interval's (ocp.separable), as the benchmark's own NLPs
+    solver = ca.nlpsol("codesign", "ipopt", problem.nlp, {**ipopt_options(quiet, max_iter, tol),
+                                                          **(WARM_START if start is not None else {}),
+                                                          **STALLED_STOP,
+                                                          **problem.derivatives})
+    def unit(design: np.ndarray) -> np.ndarray:
+        return np.clip(np.where(span > 0, (design - lower) / np.where(span > 0, span, 1.0), 0.0), 0.0, 1.0)
+
+    uc = unit(env_design_vector(env))
+    lbu = np.where(span > 0, np.maximum(uc - trust, 0.0), 0.0)
+    ubu = np.where(span > 0, np.minimum(uc + trust, 1.0), 0.0)
+    if start is None:
+        x0 = np.r_[np.asarray(sol.decision, float).ravel(), uc]
+    else:
+        x0 = np.r_[start.x, unit(np.array([start.design[n] for n in DESIGN_NAMES]))]
+    x0 = np.clip(x0, np.r_[lbx, lbu], np.r_[ubx, ubu])
     res = run_ipopt(solver, "joint NLP (design and trajectories, integers held)", quiet, x0=x0,
-                    lbx=np.r_[lbx, lbu], ubx=np.r_[ubx, ubu], lbg=np.r_[lbg, lb_r], ubg=np.r_[ubg, ub_r],
+                    lbx=np.r_[lbx, lbu], ubx=np.r_[ubx, ubu], lbg=lbg, ubg=ubg,
                     p=env.soc_final, label="co-design", feasible_at_limit=True)
     if not res.used:
         raise res.failure("co-design (joint NLP)")
@@ -120,7 +136,9 @@ def joint_nlp(env, sol, lower: np.ndarray, upper: np.ndarray, quiet: bool = True
     lam_g = np.asarray(res.sol["lam_g"]).ravel()
     return JointSolve(design, float(res.sol["f"]), res.status, int(res.stats.get("iter_count", 0)),
                       time.perf_counter() - t0, {n: float(v) for n, v in zip(DESIGN_NAMES, per_unit, strict=True)},
-                      bool(len(rows) and np.any(np.abs(lam_g[len(lam_g) - len(rows):]) > 1e-9)))
+                      bool(np.any(np.abs(lam_g[rows["speed"]]) > 1e-9)),
+                      # g = (p - p_max) / 1e7 Pa, lam_g >= 0 where it binds: d cost / d p_max = -sum(lam) 1e-7 per Pa
+                      float(-np.sum(np.maximum(lam_g[rows["pressure"]], 0.0)) * 1e-2), xs[:len(lbx)])
 
 
 def env_design_vector(env) -> np.ndarray:
@@ -221,9 +239,14 @@ def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: floa
         else:
             break
     env, sol, design = best
+    try:
+        sensitivity = joint_nlp(env, sol, lower, upper, True, trust=TRUST_MIN)
+    except SolverFailure as exc:
+        sensitivity = None
+        say(f"the joint NLP at the optimum failed ({exc.status}): no multipliers")
     converged = bool(polls) and not polls[-1].improved and polls[-1].step_percent == poll_steps[-1] and (
         polls[-1].design == design)
-    return CoDesignResult(design, sol, env, passes, time.perf_counter() - t0, polls, converged)
+    return CoDesignResult(design, sol, env, passes, time.perf_counter() - t0, polls, converged, sensitivity)
 
 
 def _search(env, sol, design, build, lower, upper, trust, tol_g, passes, say, k):

@@ -43,7 +43,7 @@ Both NLPs are posed through :mod:`hhv_nlp.ocp.separable`: the interval models ar
 whole problem's derivatives assembled, so posing an NLP takes under a second (the integer problem is posed
 again for every gear pattern). On a cycle of MIN_INTERVALS intervals or more the interval models are compiled
 (:mod:`hhv_nlp.ocp.compiled`, cached on disk). :meth:`EnvelopeNLP.design_model` is the integer problem with the
-design as an input.
+design as an input, and :meth:`EnvelopeNLP.joint_problem` the same posed for IPOPT (the co-design's joint NLP).
 """
 
 from __future__ import annotations
@@ -55,6 +55,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from hhv_nlp.models import interval
+from hhv_nlp.models import pump_motor as pm
 from hhv_nlp.models.design import DESIGN_NAMES, Design, truck_with_design
 from hhv_nlp.models.engine_path import strongest_gear
 from hhv_nlp.models.powertrain import Truck
@@ -82,6 +83,7 @@ NZ = 5
 U_XP, U_XM, U_TPM = 0, 1, 2
 R_E, R_F = 3, 4  # relaxed: clutch in [0, 1], fuel of the interval [g] (epigraph of the hull)
 I_B, I_TG = 3, 4  # integer: friction brake, engine-path propshaft torque [kN m]
+SPEED_SCALE = 100.0  # rad/s per unit of the joint problem's PM speed rows
 TORQUE_LIMIT = 20.0  # bound on the torques [kN m], as in the collocation method
 TG_MARGIN = 1e-6  # [kN m] above the locked gears' lowest engine-path torque (integer_problem)
 # an integer solve stops here (it converges in 70-210 iterations; one in a few dozen cycles wanders for thousands);
@@ -145,6 +147,7 @@ class EnvelopeNLP(PowerManagementProblem):
         self._relaxed_model = models[0]
         self._smoothed_model = models[1] if self.options.envelope_smoothing else None
         self._integer_models = dict(enumerate(models[-(self.G + 1):]))
+        self._joint_models = None  # the joint problem's interval models, derived when first posed
         self._terminal = (nx * N, KNM * self.options.alpha_kg) if self.options.terminal == "penalty" else None
 
     # ------------------------------------------------------------------ interval models
@@ -234,6 +237,55 @@ class EnvelopeNLP(PowerManagementProblem):
             j, weight = self._terminal
             fuel = fuel + weight * (X[j] - self.soc_final) ** 2
         return ca.Function("design_model", [X, d], [fuel, ca.vec(C)], ["x", "design"], ["f", "g"])
+
+    def _joint_interval(self, gear: int) -> ca.Function:
+        """The design-input interval model in ``gear`` (:meth:`_integer_interval` with ``design``) in the joint
+        NLP's coordinates: the design d = lo + span * u of the unit-cube variables u (lo, span: data q[11:17],
+        q[17:23]), so every design column is O(1) for IPOPT; and a further row, the PM's speed below its limit at
+        the displacement, (w_pm - w_max(D)) / SPEED_SCALE <= 0 (the limit falls as D grows)."""
+        nx, nd = self.nx, len(DESIGN_NAMES)
+        s0, s1, z = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx), ca.SX.sym("z", NZ)
+        q, u = ca.SX.sym("q", 11 + 2 * nd), ca.SX.sym("u", nd)
+        d = q[11:11 + nd] + q[11 + nd:] * u
+        f, c = self._integer_interval(gear, design=True)(s0, s1, z, q[:11], d)
+        truck = truck_with_design(self.truck, Design.from_vector(d))
+        _, w_pm = interval.box_with_stage(truck, q[9], q[10], q[4])
+        w_max = pm.max_speed(truck.pm, d[DESIGN_NAMES.index("pm_displacement_l")] * 1e-3)
+        return ca.Function(f"joint{gear}", [s0, s1, z, q, u], [f, ca.vertcat(c, (w_pm - w_max) / SPEED_SCALE)])
+
+    def joint_problem(self, gears: np.ndarray, engaged: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                      direction: np.ndarray | None = None):
+        """The joint NLP of the co-design (:mod:`hhv_nlp.ocp.codesign`): the integer problem
+        (:meth:`integer_problem`, same arguments, same rows) with the design free between ``lower`` and
+        ``upper`` (Table 1 units, order of :data:`~hhv_nlp.models.design.DESIGN_NAMES`) as the unit-cube
+        variables u, shared by every interval and last in x (d = lower + (upper - lower) u), and a PM speed row
+        per interval (engaged ones bounded). Posed like the integer problem (:mod:`hhv_nlp.ocp.separable`,
+        compiled on a long cycle; the design being an input, the compiled models serve every design).
+
+        Returns (problem, bounds (lbS, ubS, lbZ, ubZ), lbg, ubg, rows): ``rows["speed"]`` the indices in g of
+        the bounded speed rows, ``rows["pressure"]`` those of the pressure limit's rows, (p - p_max) / 1e7 Pa."""
+        N, nx, nd = self.cycle.n_intervals, self.nx, len(DESIGN_NAMES)
+        lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+        if self._joint_models is None:
+            models = [interval_derivatives(self._joint_interval(g), nx, NZ, 11 + 2 * nd, nd)
+                      for g in range(self.G + 1)]
+            if N >= MIN_INTERVALS:
+                models, _ = compiled_derivatives(models)
+            self._joint_models = dict(enumerate(models))
+        _, (lbS, ubS, lbZ, ubZ), lbg0, ubg0 = self.integer_problem(gears, engaged, direction)
+        engaged = engaged * (self.ratio > 0)
+        Q = np.vstack([self._integer_data(engaged), self.P[P_BOX_HIGH], self.P[P_BOX_LOW],
+                       np.repeat(lower[:, None], N, 1), np.repeat((upper - lower)[:, None], N, 1)])
+        problem = build_separable(nx, NZ, [(self._joint_models[g], np.nonzero(gears == g)[0])
+                                           for g in range(self.G + 1)], Q, None, self._terminal, n_shared=nd)
+        nc = problem.n_constraints
+        lbg, ubg = np.full(nc * N, -np.inf), np.zeros(nc * N)
+        grid = np.arange(N)[:, None] * nc
+        lbg[(grid + np.arange(nc - 1)).ravel()] = lbg0
+        ubg[(grid + np.arange(nc - 1)).ravel()] = ubg0
+        ubg[np.nonzero(engaged <= 0)[0] * nc + nc - 1] = np.inf
+        rows = {"speed": np.nonzero(engaged > 0)[0] * nc + nc - 1, "pressure": np.arange(N) * nc + nx + 3}
+        return problem, (lbS, ubS, lbZ, ubZ), lbg, ubg, rows
 
     def _integer_data(self, engaged: np.ndarray) -> np.ndarray:
         """(9, N) data of the integer interval models: PM speed, dt, box ratio, moving, propshaft speed and

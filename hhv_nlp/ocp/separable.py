@@ -11,7 +11,9 @@ gets them as ``grad_f``, ``jac_g`` and ``hess_lag``: exact derivatives, posed in
 
 Intervals are grouped by model (e.g. by gear); all groups' models return constraint vectors of one length, so the
 rows of interval k are k * nc .. k * nc + nc - 1. Linear rows A x may be appended (their Hessian is zero), and a
-quadratic terminal term W (x_j - p)^2 on one variable, p the NLP's parameter.
+quadratic terminal term W (x_j - p)^2 on one variable, p the NLP's parameter. A few variables may be shared by
+every interval (``n_shared``, e.g. design variables), appended to x: each interval model takes them as a further
+input, and their gradient, Jacobian columns and Hessian entries are the sums over the intervals.
 """
 
 from __future__ import annotations
@@ -36,11 +38,13 @@ class IntervalDerivatives:
     n_constraints: int
 
 
-def interval_derivatives(model: ca.Function, nx: int, nz: int, nq: int) -> IntervalDerivatives:
-    """Derive ``model`` (s0 (nx), s1 (nx), z (nz), q (nq)) -> (f, c) once, symbolically (SX)."""
+def interval_derivatives(model: ca.Function, nx: int, nz: int, nq: int, n_shared: int = 0) -> IntervalDerivatives:
+    """Derive ``model`` (s0 (nx), s1 (nx), z (nz), q (nq)) -> (f, c) once, symbolically (SX); with ``n_shared``
+    the model takes the shared variables v (n_shared) after q, and w = (s0, s1, z, v)."""
     s0, s1, z, q = ca.SX.sym("s0", nx), ca.SX.sym("s1", nx), ca.SX.sym("z", nz), ca.SX.sym("q", nq)
-    f, c = model(s0, s1, z, q)
-    w = ca.vertcat(s0, s1, z)
+    v = ca.SX.sym("v", n_shared)
+    f, c = model(s0, s1, z, q, v) if n_shared else model(s0, s1, z, q)
+    w = ca.vertcat(s0, s1, z, v)
     lam, sigma = ca.SX.sym("lam", c.numel()), ca.SX.sym("sigma")
     J = ca.jacobian(c, w)
     H = ca.triu(ca.hessian(sigma * f + ca.dot(lam, c), w)[0])
@@ -86,7 +90,7 @@ def _selection(rows: np.ndarray, n: int) -> ca.DM:
 class SeparableNLP:
     """The assembled problem: ``nlp`` and ``derivatives`` for ``ca.nlpsol``, ``terms`` the objective per
     interval (x -> (1, N)), and the layout x = (s_0 .. s_N, z_0 .. z_N-1), each node's and interval's entries
-    together."""
+    together, then the shared variables."""
 
     nlp: dict
     derivatives: dict
@@ -94,15 +98,17 @@ class SeparableNLP:
     n_constraints: int  # per interval
 
 
-def interval_index(nx: int, nz: int, N: int) -> np.ndarray:
-    """(2 nx + nz, N) positions in x of each interval's w = (s_k, s_k+1, z_k)."""
+def interval_index(nx: int, nz: int, N: int, n_shared: int = 0) -> np.ndarray:
+    """(2 nx + nz + n_shared, N) positions in x of each interval's w = (s_k, s_k+1, z_k, v)."""
     nS, k = nx * (N + 1), np.arange(N)
+    n0 = nS + nz * N
     return np.vstack([nx * k + i for i in range(nx)] + [nx * (k + 1) + i for i in range(nx)]
-                     + [nS + nz * k + i for i in range(nz)])
+                     + [nS + nz * k + i for i in range(nz)] + [np.full(N, n0 + i) for i in range(n_shared)])
 
 
 def build_separable(nx: int, nz: int, groups: list[tuple[IntervalDerivatives, np.ndarray]], Q: np.ndarray,
-                    linear: sps.spmatrix | None = None, terminal: tuple[int, float] | None = None) -> SeparableNLP:
+                    linear: sps.spmatrix | None = None, terminal: tuple[int, float] | None = None,
+                    n_shared: int = 0) -> SeparableNLP:
     """Pose sum_k f_k + W (x_j - p)^2 subject to c_k (interval order) and ``linear`` @ x.
 
     Parameters
@@ -112,12 +118,13 @@ def build_separable(nx: int, nz: int, groups: list[tuple[IntervalDerivatives, np
     Q : (nq, N) data of the intervals, column k passed to interval k's model.
     linear : (m, n) constant rows appended to the constraints, or None.
     terminal : (j, W): the term W (x_j - p)^2, p the NLP's scalar parameter; or None.
+    n_shared : variables every interval takes (the models derived with the same ``n_shared``), last in x.
     """
     N = Q.shape[1]
-    n, nw = nx * (N + 1) + nz * N, 2 * nx + nz
+    n, nw = nx * (N + 1) + nz * N + n_shared, 2 * nx + nz + n_shared
     nc = groups[0][0].n_constraints
     m_lin = 0 if linear is None else linear.shape[0]
-    idx = interval_index(nx, nz, N)
+    idx = interval_index(nx, nz, N, n_shared)
     X, P = ca.MX.sym("x", n), ca.MX.sym("p")
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", nc * N + m_lin)
     served = np.concatenate([np.asarray(ks, dtype=int) for _, ks in groups])

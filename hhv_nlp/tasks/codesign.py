@@ -236,8 +236,9 @@ def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, tr
     fuel_g = float(np.sum(r.solution.fuel_g))
     mpg = float(s["fuel_economy_mpg"])
     per_g = -mpg / fuel_g  # d mpg / d fuel [mpg per g]
-    last = next((p.joint for p in reversed(r.passes) if p.joint is not None), None)
-    lam = last.bound_multipliers if last is not None else {n: 0.0 for n in DESIGN_NAMES}
+    # the worth of the bounds: the joint NLP at the optimum (its integers held, the design within TRUST_MIN of it)
+    sens = r.sensitivity
+    lam = sens.bound_multipliers if sens is not None else {n: 0.0 for n in DESIGN_NAMES}
     constraints = []
     design = {n: float(r.design[n]) for n in DESIGN_NAMES}
     for i, n in enumerate(DESIGN_NAMES):
@@ -248,6 +249,11 @@ def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, tr
             # lam: d cost / d (active bound) [g per unit]; the worth of the bound in mpg per unit
             constraints.append({"name": f"{n} {side} bound", "value": design[n], "limit": float(bound),
                                 "active": bool(active), "mpg_per_unit": float(per_g * lam[n]) if active else 0.0})
+    p_max = float(problem.vehicle["accumulator"]["max_pressure_bar"])
+    g_per_bar = sens.pressure_g_per_bar if sens is not None else 0.0
+    constraints.append({"name": "pressure limit", "unit": "bar", "value": float(s["max_accumulator_pressure_bar"]),
+                        "limit": p_max, "active": bool(g_per_bar != 0.0),
+                        "mpg_per_unit": float(per_g * g_per_bar)})
     s_entry = next(c for c in constraints if c["name"] == "engine_scale lower bound")
     acc = perf[0]
     worth_s = s_entry["mpg_per_unit"]
@@ -305,6 +311,8 @@ def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, tr
         "polls": [{"step_percent": q.step_percent, "cost_g": q.cost_g, "improved": q.improved,
                    "best_move": _best_move(q)} for q in r.polls],
         "converged": r.converged,
+        "sensitivity": None if sens is None else {"status": sens.status, "iterations": sens.iterations,
+                                                  "cost_g": sens.cost_g, "design": sens.design},
         "benchmark_solves": len(r.passes) + sum(len(q.moves) for q in r.polls),
         "constraints": constraints,
         "checks": checks,
