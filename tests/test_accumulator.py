@@ -86,3 +86,28 @@ def test_gas_reservoir_pressure_rises_as_accumulator_empties():
     assert r.pressure(DESIGN, 1.0) == pytest.approx(5e5, rel=1e-6)
     assert r.pressure(DESIGN, 0.0) > r.pressure(DESIGN, 0.5) > r.pressure(DESIGN, 1.0)
     assert acc.Reservoir().pressure(DESIGN, 0.3) == 5e5
+
+
+def test_isentrope_of_another_design_is_first_order_and_smooth_beyond_the_table():
+    """The design model's isentrope (the reference design's table, corrected to first order in the design): for
+    the gas mass moved by 2 % within 0.1 K of the exact isentrope of that design over its SOC range, and by 15 %
+    (its range beyond the table's) within 5 K; continued along the table's end tangents, so T and dT/dv are
+    continuous at both ends of the table (no kink for the co-design's joint NLP)."""
+    import casadi as ca
+
+    th = acc.AccumulatorThermal(wall_conductance_w_k=0.0)
+    for factor, tol_k in ((1.02, 0.1), (0.85, 5.0), (1.15, 5.0)):
+        d = acc.AccumulatorDesign(DESIGN.fluid_volume_m3, DESIGN.gas_volume_min_m3, DESIGN.gas_mass_kg * factor)
+        v = np.linspace(*acc.soc_bounds_volume(d), 201)
+        exact = acc.adiabatic_temperature(d, th, v)
+        assert np.abs(acc.isentrope_temperature(d, th, v, DESIGN) - exact).max() < tol_k, factor
+    d = acc.AccumulatorDesign(DESIGN.fluid_volume_m3, DESIGN.gas_volume_min_m3, DESIGN.gas_mass_kg * 0.9)
+    x = ca.SX.sym("v")
+    T = acc.isentrope_temperature(d, th, x, DESIGN)
+    f = ca.Function("T", [x], [T, ca.jacobian(T, x)])
+    table = acc.isentrope_table(DESIGN, th)
+    for end in (table.lower[0], table.upper[0]):
+        (t_in, s_in), (t_out, s_out) = ([float(a) for a in f(end + sign * 1e-10)] for sign in (-1.0, 1.0))
+        assert abs(t_out - t_in) < 1e-5
+        assert s_out == pytest.approx(s_in, rel=1e-4)
+        assert abs(s_in) > 1e3  # a slope that matters (K per m^3/kg)

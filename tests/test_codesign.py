@@ -89,8 +89,9 @@ def launch_setting(fmtv_vehicle):
 @pytest.mark.slow  # nine joint NLPs on the two-launch cycle
 def test_bound_multipliers_are_the_slopes_of_the_re_solved_optimum(launch_setting, fmtv_vehicle):
     """Each active design bound's multiplier of the joint NLP against the central difference of its optimal cost
-    with that bound moved by 1 % of the variable's range either way (the joint NLP re-solved from its optimum, so
-    that it stays on the same local optimum), within 10 %."""
+    with that bound moved by 0.25 % of the variable's range either way (the joint NLP re-solved from its optimum,
+    so that it stays on the same local optimum), within 10 %. (At 1 % the fluid volume's difference is 13 % off:
+    its ±1 % re-solves have another set of active bounds.)"""
     from hhv_nlp.models.design import DESIGN_BOUNDS
     from hhv_nlp.ocp.codesign import joint_nlp
 
@@ -109,7 +110,7 @@ def test_bound_multipliers_are_the_slopes_of_the_re_solved_optimum(launch_settin
                 active.append((k, n, side))
     assert len(active) >= 3  # the two-launch optimum sits on several bounds
     for k, n, side in active:
-        h = 0.01 * (hi[k] - lo[k])
+        h = 0.0025 * (hi[k] - lo[k])
         cost = []
         for sign in (-1.0, 1.0):
             lo2, hi2 = lo.copy(), hi.copy()

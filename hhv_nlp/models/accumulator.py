@@ -139,9 +139,17 @@ def isentrope_temperature(d: AccumulatorDesign, th: AccumulatorThermal, v, d_ref
     R(d_ref; v, T_ref) vanishes at d = d_ref, so there the value is the table's (what the problem built at
     ``d_ref`` solves) and the derivative with respect to the design is the isentrope's own.
     """
-    T_ref = isentrope_table(d_ref, th)(v)
+    table = isentrope_table(d_ref, th)
     if d is d_ref:
-        return T_ref
+        return table(v)
+    # Another design's SOC range maps to other specific volumes, beyond the table's 2 % margins once the design
+    # moves by more than a few per cent (the gas mass by 15 %: 2 % more specific volume at empty, and more). The
+    # table is clamped there, so T would stop following v: a kink in the joint NLP of the co-design, where IPOPT's
+    # dual infeasibility stalled at 1 with the accumulator near empty. Continued along its end tangents, T stays
+    # C1 in v; within the table's range it is the table.
+    lo, hi = table.lower[0], table.upper[0]
+    slope_lo, slope_hi = table.end_slopes()
+    T_ref = table(v) + slope_lo * mo.fmin(v - lo, 0.0) + slope_hi * mo.fmax(v - hi, 0.0)
     T_amb = th.ambient_temperature_k
 
     def residual(dd):

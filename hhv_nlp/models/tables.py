@@ -60,6 +60,13 @@ class SmoothTable:
             return self._numeric(flat[0])
         return self._numeric(flat.T)
 
+    def end_slopes(self) -> tuple[float, float]:
+        """A one-input table's slope at its two ends (the spline's own derivative there)."""
+        if len(self.grids) != 1:
+            raise ValueError("end_slopes: a table of one input only")
+        dv = self._numeric.derivative()
+        return float(dv(self.lower[0])), float(dv(self.upper[0]))
+
     def __call__(self, *args):
         if len(args) != len(self.grids):
             raise TypeError(f"table takes {len(self.grids)} inputs, got {len(args)}")
