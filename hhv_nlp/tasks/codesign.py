@@ -72,6 +72,7 @@ def options(p: dict, design: dict, src: str, base, cycle) -> dict:
 
 
 MPH_MPS = 0.44704
+PRESSURE_ACTIVE_BAR = 0.05  # the optimum's peak pressure this close to p_max: the limit binds
 
 
 def engine_scale_bound(truck, o: dict, bounds: tuple[float, float], quiet: bool) -> list[dict]:
@@ -249,11 +250,14 @@ def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, tr
             # lam: d cost / d (active bound) [g per unit]; the worth of the bound in mpg per unit
             constraints.append({"name": f"{n} {side} bound", "value": design[n], "limit": float(bound),
                                 "active": bool(active), "mpg_per_unit": float(per_g * lam[n]) if active else 0.0})
+    # the pressure limit binds where the optimum's peak reaches it (to PRESSURE_ACTIVE_BAR); its worth is then the
+    # pressure rows' multipliers of the same joint NLP (d cost / d p_max [g per bar])
     p_max = float(problem.vehicle["accumulator"]["max_pressure_bar"])
+    peak = float(s["max_accumulator_pressure_bar"])
     g_per_bar = sens.pressure_g_per_bar if sens is not None else 0.0
-    constraints.append({"name": "pressure limit", "unit": "bar", "value": float(s["max_accumulator_pressure_bar"]),
-                        "limit": p_max, "active": bool(g_per_bar != 0.0),
-                        "mpg_per_unit": float(per_g * g_per_bar)})
+    binds = peak >= p_max - PRESSURE_ACTIVE_BAR
+    constraints.append({"name": "pressure limit", "unit": "bar", "value": peak, "limit": p_max, "active": binds,
+                        "mpg_per_unit": float(per_g * g_per_bar) if binds else 0.0})
     s_entry = next(c for c in constraints if c["name"] == "engine_scale lower bound")
     acc = perf[0]
     worth_s = s_entry["mpg_per_unit"]
