@@ -1,8 +1,8 @@
 """Rebuild every folder kept in ``results/`` from the problem files in ``problems/``.
 
-    python scripts/regenerate_results.py                      # everything: about 2 h on 2 cores (the design
+    python scripts/regenerate_results.py                      # everything: about 3 h on 2 cores (the design
                                                               # studies 27 + 19 min, the pipeline about 45, the
-                                                              # co-design on 300 s about 40)
+                                                              # co-design on 300 s about 40, on the duty cycle 47)
     python scripts/regenerate_results.py --only dp_benchmark compare_dp_rules_conventional
     python scripts/regenerate_results.py --list               # the items and their commands
 
@@ -71,6 +71,7 @@ ITEMS: tuple[Item, ...] = (
     Item("sequential_stage2", ("solve", "problems/sequential_stage2.yaml", "--quiet"), ("extracted_rules",)),
     _solve("pipeline"),
     _solve("codesign_part"),
+    Item("codesign", ("solve", "problems/codesign.yaml", "--quiet"), ("extracted_rules",)),
     _compare("compare_dp_rules_conventional", "conventional", "baseline_rules", "dp_benchmark"),
     _compare("compare_dp_nlp_part", "dp_benchmark_part", "nlp_benchmark_part"),
     _compare("compare_dp_nlp", "dp_benchmark", "nlp_benchmark"),

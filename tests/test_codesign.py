@@ -63,6 +63,24 @@ def test_poll_moves_each_free_variable_within_its_bounds():
         assert all(m[k] == d[k] for k in DESIGN_NAMES if k != n)  # one variable at a time
 
 
+def test_the_loops_evaluator_solves_each_design_once():
+    from hhv_nlp.ocp.codesign import remembered
+
+    solved = []
+
+    def evaluate(designs):
+        solved.extend(designs)
+        return [(sum(d.values()), "Solve_Succeeded", None) for d in designs]
+
+    a = {n: 1.0 for n in DESIGN_NAMES}
+    b = dict(a, acc_gas_mass_kg=2.0)
+    once = remembered(evaluate)
+    ok = "Solve_Succeeded"
+    assert once([a, b, a]) == [(6.0, ok, None), (7.0, ok, None), (6.0, ok, None)]
+    assert once([b, dict(b, pm_gear_ratio=3.0)])[1][0] == 9.0
+    assert solved == [a, b, dict(b, pm_gear_ratio=3.0)]  # each design once, in order
+
+
 def test_starts_are_the_start_then_a_latin_hypercube_over_the_free_variables():
     from hhv_nlp.ocp.codesign_study import start_designs
 

@@ -207,7 +207,7 @@ def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: floa
     best = (env, sol, dict(start))
     passes = [CoDesignPass(dict(start), float(sol.total_cost), float(np.sum(sol.fuel_g)))]
     polls: list[Poll] = []
-    evaluate = evaluate or serial_evaluate(build)
+    evaluate = remembered(evaluate or serial_evaluate(build))
     trust, joints, step, searching = TRUST_START, 0, 0, True
     say = (lambda m: None) if quiet else (lambda m: print(f"  co-design: {m}", flush=True))
     say(f"benchmark at the start: {sol.total_cost:.3f} g")
@@ -275,6 +275,23 @@ def _search(env, sol, design, build, lower, upper, trust, tol_g, passes, say, k)
     if cost2 < sol.total_cost - tol_g:
         return True, min(1.5 * trust, TRUST_MAX), (env2, sol2, dict(joint.design))
     return trust / 2 >= TRUST_MIN, trust / 2, None
+
+
+def remembered(evaluate):
+    """``evaluate`` (designs -> (cost or None, status, solution or None) each) that solves each design once: a
+    poll's move cut short by a bound lands on the same design at every step (on the duty cycle, V_g,min at its
+    upper bound in the 8, 4 and 2 % polls), and the benchmark NLP gives the same answer there again."""
+    seen: dict[tuple, tuple] = {}
+
+    def once(designs: list[dict]) -> list[tuple]:
+        keys = [tuple(float(d[n]) for n in DESIGN_NAMES) for d in designs]
+        todo = list(dict.fromkeys(k for k in keys if k not in seen))
+        if todo:
+            by_key = dict(zip(keys, designs, strict=True))
+            for k, got in zip(todo, evaluate([by_key[k] for k in todo]), strict=True):
+                seen[k] = got
+        return [seen[k] for k in keys]
+    return once
 
 
 def perturbed_designs(design: dict, lower, upper, percent: float) -> list[tuple[str, float, dict]]:
