@@ -110,6 +110,7 @@ def joint_nlp(env, sol, lower: np.ndarray, upper: np.ndarray, quiet: bool = True
                                                           **(WARM_START if start is not None else {}),
                                                           **STALLED_STOP,
                                                           **problem.derivatives})
+
     def unit(design: np.ndarray) -> np.ndarray:
         return np.clip(np.where(span > 0, (design - lower) / np.where(span > 0, span, 1.0), 0.0), 0.0, 1.0)
 
