@@ -143,8 +143,8 @@ def isentrope_temperature(d: AccumulatorDesign, th: AccumulatorThermal, v, d_ref
     if d is d_ref:
         return table(v)
     # Another design's SOC range maps to other specific volumes, beyond the table's 2 % margins once the design
-    # moves by more than a few per cent (the gas mass by 15 %: 2 % more specific volume at empty, and more). The
-    # table is clamped there, so T would stop following v: a kink in the joint NLP of the co-design, where IPOPT's
+    # moves by more than a few per cent (a gas mass 15 % lower: 18 % more specific volume at empty). The table
+    # is clamped there, so T would stop following v: a kink in the joint NLP of the co-design, where IPOPT's
     # dual infeasibility stalled at 1 with the accumulator near empty. Continued along its end tangents, T stays
     # C1 in v; within the table's range it is the table.
     lo, hi = table.lower[0], table.upper[0]
