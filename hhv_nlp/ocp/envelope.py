@@ -272,7 +272,7 @@ class EnvelopeNLP(PowerManagementProblem):
             if N >= MIN_INTERVALS:
                 models, _ = compiled_derivatives(models)
             self._joint_models = dict(enumerate(models))
-        _, (lbS, ubS, lbZ, ubZ), lbg0, ubg0 = self.integer_problem(gears, engaged, direction)
+        (lbS, ubS, lbZ, ubZ), lbg0, ubg0 = self.integer_bounds(gears, engaged, direction)
         engaged = engaged * (self.ratio > 0)
         Q = np.vstack([self._integer_data(engaged), self.P[P_BOX_HIGH], self.P[P_BOX_LOW],
                        np.repeat(lower[:, None], N, 1), np.repeat((upper - lower)[:, None], N, 1)])
@@ -347,13 +347,18 @@ class EnvelopeNLP(PowerManagementProblem):
     def integer_problem(self, gears: np.ndarray, engaged: np.ndarray, direction: np.ndarray | None = None):
         """(problem, bounds (lbS, ubS, lbZ, ubZ), lbg, ubg) with ``gears`` (0 stopped) and ``engaged`` fixed;
         ``direction`` (N,): the sign of each engaged interval's stroke (+1 motoring, -1 pumping, 0 or None:
-        either)."""
+        either); the bounds are :meth:`integer_bounds`'."""
+        Q = self._integer_data(engaged * (self.ratio > 0))
+        problem = build_separable(self.nx, NZ, [(self._integer_models[g], np.nonzero(gears == g)[0])
+                                                for g in range(self.G + 1)], Q, None, self._terminal)
+        return (problem, *self.integer_bounds(gears, engaged, direction))
+
+    def integer_bounds(self, gears: np.ndarray, engaged: np.ndarray, direction: np.ndarray | None = None):
+        """The bounds of :meth:`integer_problem` (same arguments), without posing it: (bounds (lbS, ubS, lbZ,
+        ubZ), lbg, ubg)."""
         N, nx = self.cycle.n_intervals, self.nx
         engaged = engaged * (self.ratio > 0)
-        Q = self._integer_data(engaged)
-        problem = build_separable(nx, NZ, [(self._integer_models[g], np.nonzero(gears == g)[0])
-                                           for g in range(self.G + 1)], Q, None, self._terminal)
-        nc = problem.n_constraints
+        nc = self._integer_models[0].n_constraints  # every gear's model has the same rows
         lbg = np.tile(np.r_[np.zeros(nx + 1), np.full(nc - nx - 1, -np.inf)], N)
         ubg = np.zeros(nc * N)
         lbS, ubS = self.state_bounds()
@@ -383,7 +388,7 @@ class EnvelopeNLP(PowerManagementProblem):
         t_min = self.Tg_min[g, np.arange(N)]
         lbZ[I_TG] = np.where(gears > 0, np.where(t_min != 0.0, t_min + TG_MARGIN, 0.0), 0.0)
         ubZ[I_TG] = np.where(gears > 0, TORQUE_LIMIT, 0.0)
-        return problem, (lbS, ubS, lbZ, ubZ), lbg, ubg
+        return (lbS, ubS, lbZ, ubZ), lbg, ubg
 
     def _integer_guess(self, S: np.ndarray, strokes: np.ndarray, T_pm_nm: np.ndarray):
         """Controls of the integer problem for the given strokes and PM torques: the engine's path carries the rest
