@@ -68,7 +68,7 @@ def test_the_loops_evaluator_solves_each_design_once():
 
     solved = []
 
-    def evaluate(designs):
+    def evaluate(designs, starts):
         solved.extend(designs)
         return [(sum(d.values()), "Solve_Succeeded", None) for d in designs]
 
@@ -79,6 +79,58 @@ def test_the_loops_evaluator_solves_each_design_once():
     assert once([a, b, a]) == [(6.0, ok, None), (7.0, ok, None), (6.0, ok, None)]
     assert once([b, dict(b, pm_gear_ratio=3.0)])[1][0] == 9.0
     assert solved == [a, b, dict(b, pm_gear_ratio=3.0)]  # each design once, in order
+
+
+def test_a_poll_solves_its_moves_from_the_best_integers_and_its_own_design_from_scratch():
+    """The moves start from the best solution's integers; the poll's own design is solved from scratch beside them
+    where asked, and its saving alone makes the poll improve."""
+    from hhv_nlp.ocp.codesign import poll
+
+    calls = []
+
+    def evaluate(designs, starts):
+        calls.extend(zip(designs, starts, strict=True))
+        return [(100.0 if st is None else 101.8 + 0.01 * k, "Solve_Succeeded", f"solution {k}")
+                for k, st in enumerate(starts)]
+
+    d = {n: 1.0 for n in DESIGN_NAMES}
+    lo, hi = np.zeros(len(DESIGN_NAMES)), np.full(len(DESIGN_NAMES), 2.0)
+    known = (np.zeros(3, int), np.zeros(3), np.ones(7))
+    p, moves, centre = poll(evaluate, d, 102.0, lo, hi, 2.0, 0.5, lambda m: None, known, centre=True)
+    assert [st is known for _, st in calls] == [True] * 12 + [False]
+    assert calls[-1] == (d, None)
+    assert p.improved and p.from_known_integers and p.centre_cost_g == 100.0 and centre == "solution 12"
+    assert moves == [f"solution {k}" for k in range(12)]
+    calls.clear()
+    p, _, centre = poll(evaluate, d, 102.0, lo, hi, 2.0, 0.5, lambda m: None, known)
+    assert len(calls) == 12 and not p.improved and centre is None and p.centre_cost_g is None  # moves save 0.2 g
+
+
+def test_the_benchmark_from_known_integers_is_the_integer_problem_at_the_new_design(launch_setting, fmtv_vehicle):
+    """The benchmark's integer solve from known integers (EnvelopeNLP.solve_from, no clutch search) at the gas
+    mass moved 2 % from the Table 3 design, from the Table 3 solution, against the joint NLP at those integers
+    with the design held at the moved one (the same problem posed with the design as an input of the interval
+    models) within 2 % of the design's effect (the joint NLP's isentrope of another design is first order in the
+    design: the integer solve's optimum violates its rows by 2e-4); at its own design from its own solution it
+    returns that solution's cost, and its clutch search never costs more."""
+    from hhv_nlp.ocp.codesign import env_design_vector, joint_nlp, known_integers
+
+    d0 = dict(fmtv_vehicle["design"])
+    env0 = launch_setting.build(d0)
+    sol0 = env0.solve()
+    own = env0.solve_from(*known_integers(sol0), passes=0)
+    assert own.total_cost == pytest.approx(sol0.total_cost, rel=1e-7)
+    assert np.isnan(own.relaxed_cost)  # the relaxed solve is skipped
+    d1 = dict(d0, acc_gas_mass_kg=1.02 * d0["acc_gas_mass_kg"])
+    env1 = launch_setting.build(d1)
+    held = env1.solve_from(*known_integers(sol0), passes=0)
+    v1 = env_design_vector(env1)
+    joint = joint_nlp(env0, sol0, v1, v1)
+    assert joint.design == pytest.approx(d1)
+    effect = abs(held.total_cost - sol0.total_cost)
+    assert effect > 0.1  # the design matters
+    assert abs(held.total_cost - joint.cost_g) <= 0.02 * effect
+    assert env1.solve_from(*known_integers(sol0), passes=4).total_cost <= held.total_cost + 1e-6
 
 
 def test_starts_are_the_start_then_a_latin_hypercube_over_the_free_variables():

@@ -3,17 +3,20 @@ IPOPT NLP (the envelope method's integer problem with the design as variables).
 
 The benchmark's integer choices (the gear of every interval, the PM's clutch and box stage, each stroke's
 direction) are not smooth in the design, so the co-design is a pattern search on the benchmark NLP's cost
-(:func:`codesign`), with the benchmark NLP (:class:`~hhv_nlp.ocp.envelope.EnvelopeNLP`, its integer handling
-included) solved at every design it tries:
+(:func:`codesign`), with the benchmark NLP (:class:`~hhv_nlp.ocp.envelope.EnvelopeNLP`) solved at every design it
+tries, from a neighbouring solution's integers (:meth:`EnvelopeNLP.solve_from`: its integer solve and clutch
+search, without the relaxed solve and rounding that take most of its time from scratch):
 
 1. its search step is the joint NLP: the best benchmark solution's integers held, every trajectory and the design
    free (:meth:`EnvelopeNLP.joint_problem`, the same plant model with the design as a CasADi input, its
    derivatives assembled per interval with the design as columns shared by every interval), from that solution;
-2. its poll step moves each design variable by a few per cent, which sees the savings of other integers.
+   its design is then solved from the joint NLP's optimum;
+2. its poll step moves each design variable by ±2 %, solved from the best solution's integers, and solves the
+   benchmark from scratch at the best design itself, whose rounding sees other integers.
 
-The loop has converged when the smallest poll (±2 %) saves nothing beyond the benchmark's resolution. The result
-is the best benchmark solution found (its fuel is what the design gets with the integers re-optimised), so the
-answer is always a benchmark solution at a design, never the joint NLP's own figure. A last joint NLP at the
+The loop has converged when the poll saves nothing beyond the benchmark's resolution. The result is the best
+benchmark solution found, so the answer is always a benchmark solution at a design, never the joint NLP's own
+figure. A last joint NLP at the
 optimum's integers, the design within TRUST_MIN of the optimum, gives the worth of the active design bounds and
 of the pressure limit (``sensitivity``).
 
@@ -72,11 +75,15 @@ class JointSolve:
 
 @dataclass
 class CoDesignPass:
+    """A design the loop solved the benchmark at: its cost and fuel [g], the wall time of that benchmark solve
+    (build included; 0 for a poll's, solved on the executor) [s], and the joint NLP solved from it."""
+
     design: dict
     benchmark_cost_g: float
     benchmark_fuel_g: float
     joint: JointSolve | None = None
     joint_failures: list[str] = field(default_factory=list)  # IPOPT's status of each failed joint NLP from here
+    seconds: float = 0.0
 
 
 @dataclass
@@ -150,7 +157,13 @@ def env_design_vector(env) -> np.ndarray:
 
 
 TRUST_START, TRUST_MAX, TRUST_MIN = 0.2, 0.5, 0.02  # the joint NLP's design move, in unit-cube coordinates
-POLL_STEPS_PERCENT = (8.0, 4.0, 2.0)  # the poll's moves, % of each variable's value; the last is the ±2 % check
+POLL_STEPS_PERCENT = (2.0,)  # the poll's moves, % of each variable's value
+# The loop's designs are solved from a neighbour's integers (benchmark_at's start): the integer solve and this
+# many clutch-search passes. On the duty cycle at the Table 3 design with the gas mass moved 2 %, the integer
+# solve from the neighbour took 2.6 s (28 iterations) and 8 passes saved 0.01 g more (each ~1.7 s), where the
+# benchmark from scratch took 80 s and found 0.27 g less; the benchmark from scratch differs between
+# neighbouring designs by up to 3 g through its rounding, which the loop's comparisons would otherwise see.
+WARM_CLUTCH_PASSES = 4
 MAX_POLLS = 8
 
 
@@ -158,28 +171,52 @@ MAX_POLLS = 8
 class Poll:
     """One poll: the benchmark NLP at the best design with each free variable moved by ±``step_percent``
     (:func:`~hhv_nlp.ocp.codesign.perturbed_designs`): (variable, signed move [%], value, cost [g] or None,
-    IPOPT's status) per move, and whether one saved enough to be taken (:func:`codesign`)."""
+    IPOPT's status) per move, whether one saved enough to be taken (:func:`codesign`), and whether the moves
+    were solved from the best design's integers (:func:`benchmark_at`'s start) rather than from scratch."""
 
     design: dict
     cost_g: float
     step_percent: float
     moves: list[tuple[str, float, float, float | None, str]]
     improved: bool
+    from_known_integers: bool = False
+    # the benchmark from scratch at the poll's own design, solved beside its moves where the best solution there
+    # came from known integers (None where it did not): where its rounding finds other integers that save more
+    # than the moves, the loop takes them and searches on from there
+    centre_cost_g: float | None = None
+    seconds: float = 0.0  # its wall time
 
 
-def benchmark_at(build, design: dict) -> tuple:
+def benchmark_at(build, design: dict, start: tuple | None = None) -> tuple:
     """The benchmark NLP ``build(design)`` solved: (cost [g] or None where it failed, IPOPT's status, the
-    :class:`~hhv_nlp.ocp.pm_solution.BenchmarkSolution` or None)."""
+    :class:`~hhv_nlp.ocp.pm_solution.BenchmarkSolution` or None). ``start``: (gears, engaged, x) of a known
+    integer solution at a neighbouring design (:func:`known_integers`), from which the benchmark's integer solve
+    and a clutch search of WARM_CLUTCH_PASSES passes start (:meth:`EnvelopeNLP.solve_from`); where that integer
+    solve fails, the benchmark from scratch."""
+    env = build(design)
     try:
-        sol = build(design).solve(quiet=True)
+        if start is not None:
+            try:
+                sol = env.solve_from(*start, quiet=True, passes=WARM_CLUTCH_PASSES)
+                return float(sol.total_cost), sol.status, sol
+            except SolverFailure:
+                pass
+        sol = env.solve(quiet=True)
     except SolverFailure as exc:
         return None, exc.status, None
     return float(sol.total_cost), sol.status, sol
 
 
+def known_integers(sol, x: np.ndarray | None = None) -> tuple:
+    """(gears, engaged, x) of the benchmark solution ``sol`` for :func:`benchmark_at`: its integers, and its own
+    trajectories or ``x`` (a joint NLP's at those integers)."""
+    return (np.asarray(sol.gear), np.asarray(sol.engaged), np.asarray(sol.decision if x is None else x, float))
+
+
 def serial_evaluate(build):
-    """The poll's evaluator in this process: :func:`benchmark_at` of each design."""
-    return lambda designs: [benchmark_at(build, d) for d in designs]
+    """The poll's evaluator in this process: :func:`benchmark_at` of each design from its start (None: from
+    scratch)."""
+    return lambda designs, starts: [benchmark_at(build, d, st) for d, st in zip(designs, starts, strict=True)]
 
 
 def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: float = 0.05,
@@ -188,17 +225,18 @@ def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: floa
     """The co-design loop (module docstring) from design ``start``; ``build(design)`` returns the benchmark NLP
     (an :class:`~hhv_nlp.ocp.envelope.EnvelopeNLP`) at a design.
 
-    Two moves alternate, each accepted only when the benchmark at the new design saves more than ``tol_g``:
+    Two moves alternate, each accepted only when the benchmark at the new design (solved from known integers,
+    :func:`benchmark_at`) saves more than ``tol_g``:
 
     - the **search**: the joint NLP at the best benchmark solution's integers, the design within a trust region in
       unit-cube coordinates (TRUST_START; grown by half on success to at most TRUST_MAX, halved on failure);
     - the **poll**, once the search stalls (its saving at its own integers below ``tol_g``, or its trust region
       below TRUST_MIN, or ``max_passes`` joint NLPs solved): the benchmark at every free variable moved by
-      ±``poll_steps[i]`` % (``evaluate(designs)``: (cost or None, status, solution or None) each; default in this
-      process). It sees the savings of other integers (a gear, a box stage), which the search holds. A poll
-      whose best move saves more than ``poll_tolerance_percent`` of the cost (the benchmark's resolution: smaller
-      differences between neighbouring designs are its integer heuristic's noise) restarts the search there; one
-      that does not moves on to the next, smaller step.
+      ±``poll_steps[i]`` % from the best solution's integers, and the first time at a design the benchmark from
+      scratch there (``evaluate(designs, starts)``: (cost or None, status, solution or None) each; default in
+      this process). The solve from scratch sees the savings of other integers (a gear, a box stage), which the
+      search holds. A poll whose best saves more than ``poll_tolerance_percent`` of the cost (the benchmark's
+      resolution) restarts the search there; one that does not moves on to the next, smaller step.
 
     The loop ends when the poll at the last (smallest) step saves nothing, the optimum's own check
     (``converged``), or after ``max_polls`` polls. Raises SolverFailure when the first benchmark solve fails."""
@@ -206,10 +244,12 @@ def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: floa
     env = build(dict(start))
     sol = env.solve(quiet=quiet)
     best = (env, sol, dict(start))
-    passes = [CoDesignPass(dict(start), float(sol.total_cost), float(np.sum(sol.fuel_g)))]
+    passes = [CoDesignPass(dict(start), float(sol.total_cost), float(np.sum(sol.fuel_g)),
+                           seconds=time.perf_counter() - t0)]
     polls: list[Poll] = []
     evaluate = remembered(evaluate or serial_evaluate(build))
     trust, joints, step, searching = TRUST_START, 0, 0, True
+    from_scratch = {tuple(float(start[n]) for n in DESIGN_NAMES)}  # the designs the benchmark solved so
     say = (lambda m: None) if quiet else (lambda m: print(f"  co-design: {m}", flush=True))
     say(f"benchmark at the start: {sol.total_cost:.3f} g")
     while True:
@@ -225,15 +265,22 @@ def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: floa
         if len(polls) >= max_polls:
             break
         env, sol, design = best
-        p, poll_solutions = poll(evaluate, design, float(sol.total_cost), lower, upper, poll_steps[step],
-                                 max(tol_g, 1e-2 * poll_tolerance_percent * float(sol.total_cost)), say)
+        key = tuple(float(design[n]) for n in DESIGN_NAMES)
+        p, poll_solutions, centre = poll(evaluate, design, float(sol.total_cost), lower, upper, poll_steps[step],
+                                         max(tol_g, 1e-2 * poll_tolerance_percent * float(sol.total_cost)), say,
+                                         known_integers(sol), centre=key not in from_scratch)
+        from_scratch.add(key)
         polls.append(p)
         if p.improved:
-            k = int(np.argmin([np.inf if m[3] is None else m[3] for m in p.moves]))
-            d_new = _moved(design, p.moves[k])
-            sol_new = poll_solutions[k]
+            costs = [np.inf if m[3] is None else m[3] for m in p.moves]
+            if centre is not None and float(centre.total_cost) <= min(costs, default=np.inf):
+                d_new, sol_new, env_new = design, centre, env
+            else:
+                k = int(np.argmin(costs))
+                d_new = _moved(design, p.moves[k])
+                sol_new, env_new = poll_solutions[k], build(d_new)
             passes.append(CoDesignPass(d_new, float(sol_new.total_cost), float(np.sum(sol_new.fuel_g))))
-            best = (build(d_new), sol_new, d_new)
+            best = (env_new, sol_new, d_new)
             trust, searching = TRUST_START, True
         elif step + 1 < len(poll_steps):
             step += 1
@@ -265,32 +312,33 @@ def _search(env, sol, design, build, lower, upper, trust, tol_g, passes, say, k)
         f"iterations, {joint.seconds:.0f} s, trust {trust:g})")
     if sol.total_cost - joint.cost_g < tol_g:
         return False, trust, None
-    try:
-        env2 = build(joint.design)
-        sol2 = env2.solve(quiet=True)
-        cost2 = float(sol2.total_cost)
-    except SolverFailure:
-        sol2, cost2 = None, np.inf
-    passes.append(CoDesignPass(dict(joint.design), cost2, float(np.sum(sol2.fuel_g)) if sol2 else np.nan))
-    say(f"search {k}: benchmark at its design {cost2:.3f} g")
+    t0 = time.perf_counter()
+    env2 = build(joint.design)
+    cost2, status2, sol2 = benchmark_at(lambda _: env2, joint.design, known_integers(sol, joint.x))
+    cost2 = np.inf if cost2 is None else cost2
+    passes.append(CoDesignPass(dict(joint.design), cost2, float(np.sum(sol2.fuel_g)) if sol2 else np.nan,
+                               seconds=time.perf_counter() - t0))
+    say(f"search {k}: benchmark at its design {cost2:.3f} g ({status2}, {time.perf_counter() - t0:.0f} s)")
     if cost2 < sol.total_cost - tol_g:
         return True, min(1.5 * trust, TRUST_MAX), (env2, sol2, dict(joint.design))
     return trust / 2 >= TRUST_MIN, trust / 2, None
 
 
 def remembered(evaluate):
-    """``evaluate`` (designs -> (cost or None, status, solution or None) each) that solves each design once: a
-    poll's move cut short by a bound lands on the same design at every step (on the duty cycle, V_g,min at its
-    upper bound in the 8, 4 and 2 % polls), and the benchmark NLP gives the same answer there again."""
+    """``evaluate`` (designs, starts -> (cost or None, status, solution or None) each) that solves each design
+    once from each start (a poll's move cut short by a bound lands on the same design at every step, and a poll
+    that moved nothing is asked again: the benchmark NLP gives the same answer there)."""
     seen: dict[tuple, tuple] = {}
 
-    def once(designs: list[dict]) -> list[tuple]:
-        keys = [tuple(float(d[n]) for n in DESIGN_NAMES) for d in designs]
+    def once(designs: list[dict], starts: list | None = None) -> list[tuple]:
+        starts = [None] * len(designs) if starts is None else starts
+        keys = [(None if st is None else hash(np.asarray(st[2]).tobytes()), *(float(d[n]) for n in DESIGN_NAMES))
+                for d, st in zip(designs, starts, strict=True)]
         todo = list(dict.fromkeys(k for k in keys if k not in seen))
         if todo:
-            by_key = dict(zip(keys, designs, strict=True))
-            for k, got in zip(todo, evaluate([by_key[k] for k in todo]), strict=True):
-                seen[k] = got
+            by_key = {k: (d, st) for k, d, st in zip(keys, designs, starts, strict=True)}
+            got = evaluate([by_key[k][0] for k in todo], [by_key[k][1] for k in todo])
+            seen.update(zip(todo, got, strict=True))
         return [seen[k] for k in keys]
     return once
 
@@ -312,20 +360,32 @@ def perturbed_designs(design: dict, lower, upper, percent: float) -> list[tuple[
     return out
 
 
-def poll(evaluate, design, cost, lower, upper, step, saving_g, say):
-    """One poll (:class:`Poll`) and the benchmark solutions of its moves; it improves where a move saves more
-    than ``saving_g``."""
+def poll(evaluate, design, cost, lower, upper, step, saving_g, say, start: tuple | None = None,
+         centre: bool = False):
+    """One poll (:class:`Poll`): the benchmark solutions of its moves (``evaluate``: from the known integers
+    ``start``, or from scratch), and with ``centre`` the benchmark from scratch at ``design`` itself, solved beside
+    them. It improves where a move (or the centre) saves more than ``saving_g``. Returns the poll, the solutions
+    of its moves and that of the centre (None where not solved or failed)."""
+    t0 = time.perf_counter()
     moves = perturbed_designs(design, lower, upper, step)
-    say(f"poll: the benchmark at {len(moves)} designs {step:g} % from the best ({cost:.3f} g)")
-    got = evaluate([d for _, _, d in moves])
+    say(f"poll: the benchmark at {len(moves)} designs {step:g} % from the best ({cost:.3f} g)"
+        + ("" if start is None else ", from its integers") + (", and from scratch at it" if centre else ""))
+    designs = [d for _, _, d in moves] + ([dict(design)] if centre else [])
+    got = evaluate(designs, [start] * len(moves) + ([None] if centre else []))
+    mid = got.pop() if centre else (None, "", None)
     entries = [(n, pct, d[n], c, st) for (n, pct, d), (c, st, _) in zip(moves, got, strict=True)]
     costs = [np.inf if c is None else c for _, _, _, c, _ in entries]
-    improved = bool(costs) and min(costs) < cost - saving_g
+    best_cost = min(costs + [np.inf if mid[0] is None else mid[0]])
+    improved = best_cost < cost - saving_g
     if costs:
         k = int(np.argmin(costs))
-        say(f"poll {step:g} %: best {entries[k][0]} {entries[k][1]:+.2f} %: {costs[k]:.3f} g"
-            + (" (accepted)" if improved else " (no saving)"))
-    return Poll(dict(design), cost, step, entries, improved), [g[2] for g in got]
+        say(f"poll {step:g} %: best {entries[k][0]} {entries[k][1]:+.2f} %: {costs[k]:.3f} g ("
+            + ("saves" if costs[k] < cost - saving_g else "saves no") + f" more than {saving_g:.3g} g)")
+    if centre:
+        say(f"poll {step:g} %: from scratch at its design: " + ("failed" if mid[0] is None else f"{mid[0]:.3f} g ("
+            + ("saves" if mid[0] < cost - saving_g else "saves no") + f" more than {saving_g:.3g} g)"))
+    return (Poll(dict(design), cost, step, entries, improved, start is not None, mid[0], time.perf_counter() - t0),
+            [g[2] for g in got], mid[2])
 
 
 def _moved(design: dict, move: tuple) -> dict:

@@ -52,8 +52,8 @@ class CoDesignSetting:
 def run_start(setting: CoDesignSetting, start: dict, lower, upper, max_passes: int, tol_g: float,
               quiet: bool = True, poll_percent: float = 2.0, executor=None, poll_tolerance_percent: float = 0.1
               ) -> dict:
-    """The co-design loop (:func:`hhv_nlp.ocp.codesign.codesign`) from ``start``, its polls at 4, 2 and 1 times
-    ``poll_percent`` (on ``executor`` where given, else in this process), taking a move that saves more than
+    """The co-design loop (:func:`hhv_nlp.ocp.codesign.codesign`) from ``start``, its polls at ±``poll_percent``
+    (on ``executor`` where given, else in this process), taking a move that saves more than
     ``poll_tolerance_percent``.
 
     Returns ``{"start", "status", "result", "seconds"}``: the result without its NLP (``result.nlp`` None: the
@@ -65,7 +65,7 @@ def run_start(setting: CoDesignSetting, start: dict, lower, upper, max_passes: i
     try:
         r = codesign(setting.build, dict(start), np.asarray(lower, float), np.asarray(upper, float), max_passes,
                      tol_g, quiet, evaluate=None if executor is None else executor_evaluate(setting, executor),
-                     poll_steps=(4 * poll_percent, 2 * poll_percent, poll_percent),
+                     poll_steps=(poll_percent,),
                      poll_tolerance_percent=poll_tolerance_percent)
     except SolverFailure as exc:
         return {"start": dict(start), "status": exc.status, "result": None, "seconds": time.perf_counter() - t0}
@@ -73,20 +73,22 @@ def run_start(setting: CoDesignSetting, start: dict, lower, upper, max_passes: i
     return {"start": dict(start), "status": "ok", "result": r, "seconds": time.perf_counter() - t0}
 
 
-def benchmark_solve(setting: CoDesignSetting, design: dict) -> tuple:
-    """:func:`~hhv_nlp.ocp.codesign.benchmark_at` of the setting's benchmark NLP at ``design`` (a job for an
-    executor: the setting travels, the NLP is built where the job runs)."""
+def benchmark_solve(setting: CoDesignSetting, design: dict, start: tuple | None = None) -> tuple:
+    """:func:`~hhv_nlp.ocp.codesign.benchmark_at` of the setting's benchmark NLP at ``design``, from the known
+    integers ``start`` where given (a job for an executor: the setting travels, the NLP is built where the job
+    runs)."""
     from hhv_nlp.ocp.codesign import benchmark_at
 
-    return benchmark_at(setting.build, design)
+    return benchmark_at(setting.build, design, start)
 
 
 def executor_evaluate(setting: CoDesignSetting, executor):
     """The poll's evaluator (:func:`hhv_nlp.ocp.codesign.codesign`) on ``executor``: one job per design."""
     from hhv_nlp.sequential.parallel import run_all
 
-    def evaluate(designs: list[dict]) -> list[tuple]:
-        return run_all(benchmark_solve, [(setting, d) for d in designs], executor, lambda *_: None)
+    def evaluate(designs: list[dict], starts: list) -> list[tuple]:
+        return run_all(benchmark_solve, [(setting, d, st) for d, st in zip(designs, starts, strict=True)],
+                       executor, lambda *_: None)
     return evaluate
 
 

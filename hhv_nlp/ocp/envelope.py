@@ -49,6 +49,7 @@ design as an input, and :meth:`EnvelopeNLP.joint_problem` the same posed for IPO
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -482,7 +483,34 @@ class EnvelopeNLP(PowerManagementProblem):
         if self.options.clutch_search_passes > 0:
             best, n_it, _ = self._clutch_search(best, quiet)
             iterations += n_it
-        t_solve = time.perf_counter() - t_start
+        return self._solution(best, relaxed_cost, relaxed_fuel, iterations, time.perf_counter() - t_start)
+
+    def solve_from(self, gears: np.ndarray, engaged: np.ndarray, x: np.ndarray, quiet: bool = True,
+                   passes: int | None = None) -> BenchmarkSolution:
+        """Steps 4 and 5 from a known integer solution: the integer problem solved with ``gears`` and ``engaged``
+        held, from ``x`` (an integer problem's decision vector, of this problem or of the same cycle at another
+        design: the joint NLP's optimum, a neighbouring design's solution), then the clutch search from it
+        (``passes``, default the options' ``clutch_search_passes``). Steps 1-3 (relaxed solve, continuation,
+        rounding) are skipped, so the relaxed cost is NaN. The co-design evaluates its designs so
+        (:mod:`hhv_nlp.ocp.codesign`). Raises SolverFailure with IPOPT's status when the integer solve fails."""
+        self.notes, self.failed_seconds = [], 0.0
+        t_start = time.perf_counter()
+        S0, Z0 = self.split(np.asarray(x, float))
+        best = self._integer(np.asarray(gears, int), np.asarray(engaged, float), S0, Z0,
+                             "integer (gears and clutch held from a known solution)", quiet,
+                             min(self.options.max_iter, INTEGER_MAX_ITER))
+        if not best["ok"]:
+            raise SolverFailure("benchmark NLP (envelope, integer from a known solution)", best["status"],
+                                best["iterations"])
+        iterations = best["iterations"]
+        passes = self.options.clutch_search_passes if passes is None else passes
+        if passes > 0:
+            best, n_it, _ = self._clutch_search(best, quiet, passes)
+            iterations += n_it
+        return self._solution(best, np.nan, np.nan, iterations, time.perf_counter() - t_start)
+
+    def _solution(self, best: dict, relaxed_cost: float, relaxed_fuel: float, iterations: int,
+                  t_solve: float) -> BenchmarkSolution:
         S, Z = best["S"], best["Z"]
         return benchmark_solution(self, S, T_pm=Z[U_TPM] * KNM, x=Z[U_XP] - Z[U_XM], engaged=best["engaged"],
                                   gear=np.where(self.moving, best["gears"], 0), fuel_g=best["fuel"],
@@ -550,10 +578,11 @@ class EnvelopeNLP(PowerManagementProblem):
                                                     self.w_pm[None, :], self.ratio[None, :], self.cycle.dt[None, :])
         return np.where(self.ratio > 0, np.asarray(T_pm).ravel(), 0.0)
 
-    def _clutch_search(self, best: dict, quiet: bool):
+    def _clutch_search(self, best: dict, quiet: bool, passes: int | None = None):
         """Step 4: the shared clutch search (:mod:`hhv_nlp.ocp.clutch_search`) with this method's pricing and
-        integer re-solve. Returns (best, iterations, seconds)."""
+        integer re-solve, ``passes`` (default the options'). Returns (best, iterations, seconds)."""
         max_iter = self.options.clutch_search_max_iter or self.options.max_iter
+        options = self.options if passes is None else replace(self.options, clutch_search_passes=passes)
 
         def price(b: dict) -> Priced:
             H, strokes, gears, D = self.priced_alternatives(b["S"], b["lam"], b["Z"][U_XP] - b["Z"][U_XM])
@@ -572,6 +601,6 @@ class EnvelopeNLP(PowerManagementProblem):
             return Resolved(cand if cand["ok"] else None, cand["iterations"], 0.0,
                             None if cand["ok"] else cand["status"])
 
-        search = ClutchSearch(self.options, self.needs_pm, price, resolve, lambda b: b["cost"],
+        search = ClutchSearch(options, self.needs_pm, price, resolve, lambda b: b["cost"],
                               lambda text: self.note(text, quiet), self.report(quiet))
         return search.run(best)

@@ -293,7 +293,7 @@ def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, tr
              f"engine scale at least {s_min:.4f} (" + ", ".join(f"{c['name']} {c['smallest_engine_scale']:.4f}"
                                                               for c in perf) + ")",
              f"{len(r.passes)} benchmark solves on the way, {sum(1 for p in r.passes if p.joint)} joint NLPs, "
-             f"{len(r.polls)} polls ({sum(len(q.moves) for q in r.polls)} benchmark solves), "
+             f"{len(r.polls)} polls ({_poll_solves(r)} benchmark solves), "
              + ("converged" if r.converged else "NOT converged (a limit of passes or polls)")
              + f", {r.seconds:.0f} s (+ {t_perf:.0f} s for the engine-scale bound)",
              f"Table 2 at the optimum: {perf_check['time_0_target_s']:.3f} s, "
@@ -311,17 +311,23 @@ def _codesign_summary(problem, o, r, s, perf, s_min, lower, lower_eff, upper, tr
                     "joint_cost_g": p.joint.cost_g if p.joint else None,
                     "joint_status": p.joint.status if p.joint else None,
                     "joint_iterations": p.joint.iterations if p.joint else None,
-                    "joint_failures": p.joint_failures} for p in r.passes],
+                    "joint_failures": p.joint_failures, "seconds": p.seconds} for p in r.passes],
         "polls": [{"step_percent": q.step_percent, "cost_g": q.cost_g, "improved": q.improved,
-                   "best_move": _best_move(q)} for q in r.polls],
+                   "best_move": _best_move(q), "from_known_integers": q.from_known_integers,
+                   "from_scratch_at_its_design_g": q.centre_cost_g, "seconds": q.seconds} for q in r.polls],
         "converged": r.converged,
         "sensitivity": None if sens is None else {"status": sens.status, "iterations": sens.iterations,
                                                   "cost_g": sens.cost_g, "design": sens.design},
-        "benchmark_solves": len(r.passes) + sum(len(q.moves) for q in r.polls),
+        "benchmark_solves": len(r.passes) + _poll_solves(r),
         "constraints": constraints,
         "checks": checks,
         "paragraph": f"{problem.name}: co-design over cycle '{problem.cycle.name}'\n  " + "\n  ".join(lines),
     }
+
+
+def _poll_solves(r) -> int:
+    """The benchmark solves of the polls: their moves, and their solves from scratch at their own design."""
+    return sum(len(q.moves) + (q.centre_cost_g is not None) for q in r.polls)
 
 
 def _best_move(q) -> dict | None:

@@ -23,19 +23,21 @@ def implementable(problem, truck) -> dict:
 
 def perturbation_check(setting, r, lower, upper, o: dict, executor, say) -> dict:
     """The benchmark NLP at the optimum ``r.design`` with each free variable moved by ±``perturbation_percent``
-    (within the bounds; :func:`~hhv_nlp.ocp.codesign.perturbed_designs`): the loop's own last poll where it
-    converged at that step, else a poll solved here. It holds when no move finds a cost lower than the optimum's by
-    more than ``perturbation_tolerance_percent``."""
+    (within the bounds; :func:`~hhv_nlp.ocp.codesign.perturbed_designs`), each solved from scratch (the method's
+    every step, its rounding included: the loop's own polls start from the optimum's integers): the loop's own
+    last poll where it converged at that step from scratch, else a poll solved here. It holds when no move finds
+    a cost lower than the optimum's by more than ``perturbation_tolerance_percent``."""
     from hhv_nlp.ocp.codesign import poll, serial_evaluate
     from hhv_nlp.ocp.codesign_study import executor_evaluate
 
     base = float(r.solution.total_cost)
     pct = o["perturbation_percent"]
     last = r.polls[-1] if r.polls else None
-    from_loop = bool(r.converged and last.step_percent == pct)
+    from_loop = bool(r.converged and last.step_percent == pct and not last.from_known_integers)
     if not from_loop:
         evaluate = serial_evaluate(setting.build) if executor is None else executor_evaluate(setting, executor)
-        last, _ = poll(evaluate, r.design, base, lower, upper, pct, 0.0, say)
+        tol_g = 1e-2 * o["perturbation_tolerance_percent"] * base
+        last, _, _ = poll(evaluate, r.design, base, lower, upper, pct, tol_g, say)
     entries = [{"variable": n, "move_percent": m, "value": v, "cost_g": c, "status": st,
                 "difference_percent": None if c is None else 100.0 * (c - base) / base}
                for n, m, v, c, st in last.moves]
