@@ -2,7 +2,7 @@
 
     python scripts/regenerate_results.py                      # everything: about 3 h on 2 cores (the design
                                                               # studies 27 + 19 min, the pipeline about 45, the
-                                                              # co-design on 300 s about 40, on the duty cycle 47)
+                                                              # co-design on 300 s about 33, on the duty cycle 28)
     python scripts/regenerate_results.py --only dp_benchmark compare_dp_rules_conventional
     python scripts/regenerate_results.py --list               # the items and their commands
 

@@ -11,11 +11,11 @@ from solution_checks import assert_integer_solution
 from hhv_nlp.cycles import Cycle
 from hhv_nlp.dp import DPOptions, solve_dp
 from hhv_nlp.models.engine_path import best_gear, engine_points_all_gears, neutral_point, strongest_gear
-from hhv_nlp.ocp.envelope import I_TG, TG_MARGIN, U_TPM, EnvelopeNLP, braking_segments, segment_choice
+from hhv_nlp.ocp.envelope import I_TG, TG_MARGIN, U_TPM, EnvelopeNLP
 from hhv_nlp.ocp.fuel_envelope import engine_fuel_table, fuel_hull_rows, lower_hull
 from hhv_nlp.ocp.ipopt import SUCCESS, SolverFailure, nlpsol_ipopt
 from hhv_nlp.ocp.pm_options import BenchmarkOptions
-from hhv_nlp.ocp.pm_problem import KNM, P_APROP, P_WPROP, budget_choice
+from hhv_nlp.ocp.pm_problem import KNM, P_APROP, P_WPROP, braking_segments, budget_choice, segment_choice
 from hhv_nlp.ocp.power_management import solve_benchmark
 
 ENVELOPE = BenchmarkOptions(method="envelope")  # the defaults a problem file gets (the clutch search included)

@@ -22,11 +22,12 @@ method's hours; the default method (its settings internal, the same on every cyc
 3. rounding: the last step's defect multipliers price every interval's alternatives (declutched, and engaged on
    a stroke grid, each with its best gear; :meth:`PowerManagementProblem.priced_alternatives`). Every interval
    takes the alternative minimising its price plus mu times its SOC defect, mu found by bisection so that the
-   choice's summed SOC defect is the priced solution's (:func:`budget_choice`), on every braking-to-braking
-   segment with its own mu (:func:`braking_segments`): each braking event stores, and the driving after it
-   spends, what the priced solution gives them. An interval the engine alone cannot drive stays engaged at full
-   stroke in its strongest gear where no engaged alternative is priced feasible. Should the integer solve fail,
-   the relaxed solution is rounded instead (per braking event, then with one mu for the cycle; noted).
+   choice's summed SOC defect is the priced solution's (:func:`~hhv_nlp.ocp.pm_problem.budget_choice`), on
+   every braking-to-braking segment with its own mu (:func:`~hhv_nlp.ocp.pm_problem.braking_segments`): each
+   braking event stores, and the driving after it spends, what the priced solution gives them. An interval the
+   engine alone cannot drive stays engaged at full stroke in its strongest gear where no engaged alternative is
+   priced feasible. Should the integer solve fail, the relaxed solution is rounded instead (per braking event,
+   then with one mu for the cycle; noted).
 4. integer solve: gears and clutch fixed, the exact engine model of each interval's gear (fuel, full-load and
    speed limits), the PM torque, brake and engine-path torque free; 5 controls per interval. In a locked gear
    the engine-path torque stays TG_MARGIN above the torque at which the engine's torque is zero (the fuel map's
@@ -74,7 +75,8 @@ from hhv_nlp.ocp.pm_problem import (
     P_WPROP,
     STROKE_CANDIDATES,
     PowerManagementProblem,
-    budget_choice,
+    braking_segments,
+    segment_choice,
 )
 from hhv_nlp.ocp.pm_solution import BenchmarkSolution, benchmark_solution
 from hhv_nlp.ocp.separable import build_separable, interval_derivatives
@@ -94,26 +96,6 @@ INTEGER_MAX_ITER = 1000
 # instead of pushing it deep into the interior first (on the duty cycle 161 iterations instead of 208, on NYCC 71
 # instead of 99)
 INTEGER_START = {"ipopt.mu_init": 1e-3, "ipopt.bound_push": 1e-5, "ipopt.bound_frac": 1e-5}
-
-
-def braking_segments(T_req: np.ndarray) -> np.ndarray:
-    """Edges (n_segments + 1,) of the braking-to-braking segments of a cycle whose intervals demand the propshaft
-    torques ``T_req`` [N m]: a segment begins at the first interval and at every interval where braking
-    (T_req < 0) begins after driving or standing, so each holds one braking event and what follows it."""
-    braking = np.asarray(T_req) < 0.0
-    starts = np.nonzero(braking[1:] & ~braking[:-1])[0] + 1
-    return np.r_[0, starts, len(braking)]
-
-
-def segment_choice(H: np.ndarray, D: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, float]:
-    """:func:`budget_choice` with budget zero on every segment edges[i] .. edges[i+1] - 1 of the rows, each with
-    its own multiplier. Returns (columns, largest |miss| of a segment)."""
-    j = np.zeros(H.shape[0], dtype=int)
-    worst = 0.0
-    for a0, a1 in zip(edges[:-1], edges[1:], strict=True):
-        j[a0:a1], miss = budget_choice(H[a0:a1], D[a0:a1], 0.0)
-        worst = max(worst, abs(miss))
-    return j, worst
 
 
 def _free_rows(lbg: np.ndarray, ubg: np.ndarray, nc: int, intervals: np.ndarray, rows: list[int]) -> None:

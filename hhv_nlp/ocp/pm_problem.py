@@ -88,6 +88,26 @@ def budget_choice(H: np.ndarray, D: np.ndarray, budget: float) -> tuple[np.ndarr
     return min(candidates, key=lambda c: abs(c[1]))
 
 
+def braking_segments(T_req: np.ndarray) -> np.ndarray:
+    """Edges (n_segments + 1,) of the braking-to-braking segments of a cycle whose intervals demand the propshaft
+    torques ``T_req`` [N m]: a segment begins at the first interval and at every interval where braking
+    (T_req < 0) begins after driving or standing, so each holds one braking event and what follows it."""
+    braking = np.asarray(T_req) < 0.0
+    starts = np.nonzero(braking[1:] & ~braking[:-1])[0] + 1
+    return np.r_[0, starts, len(braking)]
+
+
+def segment_choice(H: np.ndarray, D: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, float]:
+    """:func:`budget_choice` with budget zero on every segment edges[i] .. edges[i+1] - 1 of the rows, each with
+    its own multiplier. Returns (columns, largest |miss| of a segment)."""
+    j = np.zeros(H.shape[0], dtype=int)
+    worst = 0.0
+    for a0, a1 in zip(edges[:-1], edges[1:], strict=True):
+        j[a0:a1], miss = budget_choice(H[a0:a1], D[a0:a1], 0.0)
+        worst = max(worst, abs(miss))
+    return j, worst
+
+
 SHARE_ZERO_NM = 1e-3  # [N m] an engine-path share this close to zero is zero (best_gears)
 
 
