@@ -249,7 +249,7 @@ def codesign(build, start: dict, lower, upper, max_passes: int = 12, tol_g: floa
     polls: list[Poll] = []
     evaluate = remembered(evaluate or serial_evaluate(build))
     trust, joints, step, searching = TRUST_START, 0, 0, True
-    from_scratch = {tuple(float(start[n]) for n in DESIGN_NAMES)}  # the designs the benchmark solved so
+    from_scratch = {tuple(float(start[n]) for n in DESIGN_NAMES)}  # the designs solved from scratch
     say = (lambda m: None) if quiet else (lambda m: print(f"  co-design: {m}", flush=True))
     say(f"benchmark at the start: {sol.total_cost:.3f} g")
     while True:
